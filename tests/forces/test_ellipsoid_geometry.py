@@ -212,10 +212,13 @@ def test_spheres_closed_form_both_signs():
         R2 = Rotation.random(random_state=rng).as_matrix()
         delta = ellipsoid_ellipsoid_penetration(
             c1, R1, np.full(3, r1), c2, R2, np.full(3, r2), np.zeros(3), out)
-        assert delta == pytest.approx(-gap, abs=1e-15)
-        np.testing.assert_allclose(out[0:3], e, atol=1e-12)
-        np.testing.assert_allclose(out[3:6], c1 + r1 * e, atol=1e-15)
-        np.testing.assert_allclose(out[6:9], c2 - r2 * e, atol=1e-15)
+        for guess in (np.zeros(3), -e):  # from the centre line and from its antipode
+            delta = ellipsoid_ellipsoid_penetration(
+                c1, R1, np.full(3, r1), c2, R2, np.full(3, r2), guess, out)
+            assert delta == pytest.approx(-gap, abs=1e-15)
+            np.testing.assert_allclose(out[0:3], e, atol=1e-12)
+            np.testing.assert_allclose(out[3:6], c1 + r1 * e, atol=1e-15)
+            np.testing.assert_allclose(out[6:9], c2 - r2 * e, atol=1e-15)
 
 
 def test_signed_distance_matches_brute_force(solved_poses):
@@ -233,7 +236,7 @@ def test_signed_distance_matches_brute_force(solved_poses):
 
 
 def test_deeper_overlap_still_matches_brute_force():
-    # Beyond the asked range (up to 0.5 smallest semi-axes): the Hessian safeguard is exercised.
+    # Beyond the asked range: up to 0.5 smallest semi-axes along the drawn direction.
     rng = np.random.default_rng(6)
     out = np.zeros(9)
     for fraction in rng.uniform(0.3, 0.5, 40):
@@ -243,6 +246,25 @@ def test_deeper_overlap_still_matches_brute_force():
         brute, _ = brute_signed_distance(*pose)
         assert converged
         assert abs(-delta - brute) < BRUTE_REL_TOL * min(pose[2].min(), pose[5].min())
+
+
+def test_worst_start_reaches_a_common_normal():
+    # Guess = -(c2 - c1), the minimum of g for spheres: the solver must leave it. Overlaps up
+    # to 1.5 smallest semi-axes, where several common normals exist: any converged one is a
+    # local maximum of g, so its penetration is never below the global minimum translation.
+    rng = np.random.default_rng(7)
+    out = np.zeros(9)
+    for fraction in rng.uniform(-1.0, 1.5, 40):
+        pose = random_pair(rng, fraction)
+        delta, _, converged = ellipsoid_ellipsoid_common_normal(
+            *pose, pose[0] - pose[3], out, 20, 1e-10)
+        brute, _ = brute_signed_distance(*pose)
+        tol = BRUTE_REL_TOL * min(pose[2].min(), pose[5].min())
+        assert converged
+        assert delta > -brute - tol
+        if delta < 0.0:  # separated: the common normal is unique
+            assert abs(-delta - brute) < tol
+        np.testing.assert_allclose(out[6:9] - out[3:6], -delta * out[0:3], atol=1e-12)
 
 
 def test_matches_mujoco_geom_distance(solved_poses):

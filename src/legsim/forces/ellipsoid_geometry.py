@@ -1,12 +1,9 @@
 r"""Contact geometry of ellipsoids against planes and against each other (no force laws).
 
-All functions are numba kernels on plain float64 arrays in the world frame. An ellipsoid is
-given by its centre ``c`` (3,), a rotation matrix ``R`` (3, 3) whose columns are the
-ellipsoid's axes in world coordinates, and its semi-axes ``a`` (3,). Lengths are in metres
-(any consistent unit works); normals are unit vectors.
-
-Sign convention, shared by both contact types: the returned penetration ``delta`` is positive
-when the bodies overlap and negative when they are apart (then ``-delta`` is the gap)::
+Numba kernels on plain float64 arrays in the world frame. An ellipsoid is its centre ``c``
+(3,), a rotation ``R`` (3, 3) whose columns are its axes in world, and semi-axes ``a`` (3,).
+Lengths in metres (any consistent unit works). Both contact types return the penetration
+``delta``: positive when overlapping, negative when apart (then ``-delta`` is the gap)::
 
         ellipsoid 1            ellipsoid 2              ellipsoid
          .-----.                .-----.                  .---.
@@ -16,32 +13,24 @@ when the bodies overlap and negative when they are apart (then ``-delta`` is the
          '-----'                '-----'          ----------+---------- plane
                                                    delta = h(n) - d,  d = n.(c - p0)
 
-Ellipsoid-ellipsoid formulation (minimum-translation / support-function form): for convex
-bodies the signed distance along the common normal is the maximum over unit directions n of
-the gap function::
-
-    g(n) = n.(c2 - c1) - h1(n) - h2(n),    h_i(n) = |diag(a_i) R_i^T n|,
-
-where h_i is the support function about the centre (ellipsoids are centrally symmetric, so
-h_i(-n) = h_i(n)). Its Euclidean gradient is P2 - P1 with P1 = support_1(n) (outward normal n)
-and P2 = support_2(-n) (outward normal -n), so a stationary point on the unit sphere is where
-P2 - P1 is parallel to n: exactly the common-normal condition. For separated bodies the
-maximum is unique and equals the Euclidean distance (separating-axis theorem); for overlapping
-bodies it is minus the penetration depth (minimum translation distance), and other local maxima
-may exist for deep overlaps, so the warm start selects the branch that continues the previous
-step. The maximisation is a Newton iteration on the tangent plane of the sphere (2 unknowns)
-with the Riemannian Hessian, a negative-definite safeguard, a step cap and backtracking.
+Ellipsoid-ellipsoid (minimum-translation / support-function form): for convex bodies the
+signed distance is the maximum over unit n of the gap g(n) = n.(c2 - c1) - h1(n) - h2(n),
+with h_i(n) = |diag(a_i) R_i^T n| the support function about the centre (h_i(-n) = h_i(n)).
+grad g = P2 - P1, with P1 = support_1(n) (outward normal n) and P2 = support_2(-n) (outward
+normal -n), so a stationary point on the unit sphere has P2 - P1 parallel to n: exactly the
+common-normal condition. Separated, the maximum is unique and is the Euclidean distance
+(separating-axis theorem); overlapping, it is minus the penetration depth (minimum translation
+distance), and deep overlaps have further local maxima, so the warm start keeps the branch of
+the previous step. Solver: Newton on the sphere's tangent plane (2 unknowns, Riemannian
+Hessian) with a negative-definite safeguard, an escape from minima, a step cap and backtracking.
 """
 
 import numba
 import numpy as np
 
-# Largest Newton step on the tangent plane (rad); keeps a poor start from jumping branches.
-_MAX_STEP = 0.5
-# Backtracking halvings before a step is accepted as it stands.
-_MAX_HALVINGS = 8
-# Newton steps below this (rad) on a negative-definite Hessian skip the ascent test.
-_TRUSTED_STEP = 1e-3
+_MAX_STEP = 0.5        # largest tangent-plane step (rad): a poor start cannot jump branches
+_MAX_HALVINGS = 8      # backtracking halvings before a step is taken as it stands
+_TRUSTED_STEP = 1e-3   # Newton steps below this (rad), Hessian negative definite: no ascent test
 
 
 @numba.njit(cache=True, inline="always")
@@ -58,10 +47,8 @@ def support_function(R, a, n):
 
     Parameters
     ----------
-    R : ndarray, shape (3, 3)
-        Rotation matrix; columns are the ellipsoid axes in world coordinates.
-    a : ndarray, shape (3,)
-        Semi-axes (m), all positive.
+    R, a : ndarray, shapes (3, 3) and (3,)
+        Rotation (columns = ellipsoid axes in world) and semi-axes (m, all positive).
     n : ndarray, shape (3,)
         Direction (unit vector, world).
 
@@ -92,12 +79,8 @@ def support_point(c, R, a, n, out):
 
     Parameters
     ----------
-    c : ndarray, shape (3,)
-        Centre (m, world).
-    R : ndarray, shape (3, 3)
-        Rotation matrix; columns are the ellipsoid axes in world coordinates.
-    a : ndarray, shape (3,)
-        Semi-axes (m).
+    c, R, a : ndarray
+        Centre (m, world), rotation (columns = axes in world), semi-axes (m).
     n : ndarray, shape (3,)
         Outward normal wanted at the point (unit vector, world).
     out : ndarray, shape (3,)
@@ -135,12 +118,8 @@ def ellipsoid_plane_penetration(c, R, a, plane_point, plane_normal, deepest_out)
     """
     d = (plane_normal[0] * (c[0] - plane_point[0]) + plane_normal[1] * (c[1] - plane_point[1])
          + plane_normal[2] * (c[2] - plane_point[2]))
-    u0, u1, u2 = _to_local(R, plane_normal[0], plane_normal[1], plane_normal[2])
-    w0, w1, w2 = a[0] ** 2 * u0, a[1] ** 2 * u1, a[2] ** 2 * u2
-    h = np.sqrt(u0 * w0 + u1 * w1 + u2 * w2)
-    inv_h = 1.0 / h
-    for i in range(3):
-        deepest_out[i] = c[i] - (R[i, 0] * w0 + R[i, 1] * w1 + R[i, 2] * w2) * inv_h
+    h = _support_into(c, R, a, -plane_normal[0], -plane_normal[1], -plane_normal[2],
+                      deepest_out, 0)
     return h - d
 
 
@@ -192,10 +171,8 @@ def ellipsoid_ellipsoid_common_normal(c1, R1, a1, c2, R2, a2, guess, out, max_it
 
     Parameters
     ----------
-    c1, R1, a1 : ndarray
-        Ellipsoid 1: centre (m, world), rotation (columns = axes in world), semi-axes (m).
-    c2, R2, a2 : ndarray
-        Ellipsoid 2, same layout.
+    c1, R1, a1, c2, R2, a2 : ndarray
+        Ellipsoids 1 and 2: centre (m, world), rotation (columns = axes in world), semi-axes (m).
     guess : ndarray, shape (3,)
         Warm start for the normal from body 1 to body 2 (world; need not be unit). If its
         norm is zero, c2 - c1 is used, and if that is zero too, +z.
@@ -227,12 +204,10 @@ def ellipsoid_ellipsoid_common_normal(c1, R1, a1, c2, R2, a2, guess, out, max_it
         norm = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
         if norm == 0.0:
             n0, n1, n2, norm = 0.0, 0.0, 1.0, 1.0
-    inv = 1.0 / norm
-    n0, n1, n2 = n0 * inv, n1 * inv, n2 * inv
+    n0, n1, n2 = n0 / norm, n1 / norm, n2 / norm
     # Size of the problem (m): sets the round-off allowance in the ascent test.
     scale = max(a1[0], a1[1], a1[2]) + max(a2[0], a2[1], a2[2])
-    converged = False
-    n_iter = 0
+    converged, n_iter = False, 0
     for it in range(max_iter):
         n_iter = it + 1
         t10, t11, t12, t20, t21, t22 = _tangent_basis(n0, n1, n2)
@@ -252,6 +227,7 @@ def ellipsoid_ellipsoid_common_normal(c1, R1, a1, c2, R2, a2, guess, out, max_it
         lam_max = mean + np.sqrt((0.5 * (hpp - hqq)) ** 2 + hpq * hpq)
         floor = 1e-3 * scale
         shifted = lam_max > -floor
+        shift = 0.0
         if shifted:
             # Not a maximum here (deep overlap branch): shift to a negative-definite model.
             shift = lam_max + floor + abs(mean)
@@ -262,6 +238,17 @@ def ellipsoid_ellipsoid_common_normal(c1, R1, a1, c2, R2, a2, guess, out, max_it
         sp = (hpq * gq - hqq * gp) * inv_det
         sq = (hpq * gp - hpp * gq) * inv_det
         step = np.sqrt(sp * sp + sq * sq)
+        if lam_max > floor and step < _TRUSTED_STEP:
+            # Near a minimum or saddle of g: leave along the direction of largest curvature.
+            vp, vq = hpq, lam_max - (hpp + shift)  # eigenvector of the unshifted Hessian
+            wp, wq = lam_max - (hqq + shift), hpq
+            if wp * wp + wq * wq > vp * vp + vq * vq:
+                vp, vq = wp, wq
+            norm_v = np.sqrt(vp * vp + vq * vq)
+            if norm_v == 0.0:
+                vp, vq, norm_v = 1.0, 0.0, 1.0
+            sign = -1.0 if vp * gp + vq * gq < 0.0 else 1.0
+            sp, sq, step = sign * vp / norm_v, sign * vq / norm_v, 1.0
         if step > _MAX_STEP:
             sp, sq, step = sp * _MAX_STEP / step, sq * _MAX_STEP / step, _MAX_STEP
         for _ in range(_MAX_HALVINGS):
@@ -293,13 +280,9 @@ def ellipsoid_ellipsoid_penetration(c1, R1, a1, c2, R2, a2, guess, out):
 
     Parameters
     ----------
-    c1, R1, a1, c2, R2, a2 : ndarray
-        The two ellipsoids: centre (m, world), rotation (columns = axes in world), semi-axes (m).
-    guess : ndarray, shape (3,)
-        Warm-start normal from body 1 to body 2, typically the previous step's ``out[0:3]``;
-        zero vector = use c2 - c1.
-    out : ndarray, shape (9,)
-        Receives [normal from 1 to 2, point on 1, point on 2] (world, m).
+    c1, R1, a1, c2, R2, a2, guess, out : ndarray
+        As in `ellipsoid_ellipsoid_common_normal`; pass the previous step's ``out[0:3]`` as
+        ``guess`` (a zero vector means c2 - c1).
 
     Returns
     -------

@@ -32,8 +32,13 @@ def _location(loc: tuple) -> str:
 
 
 def describe(error: ValidationError) -> str:
-    """The first problem of a pydantic error as 'key.path: message'."""
-    first = error.errors()[0]
+    """The first problem of a pydantic error as 'key.path: message'.
+
+    A misspelt key shows up as an unknown key and as a missing one; the unknown key is reported,
+    since it is the one to fix.
+    """
+    errors = error.errors()
+    first = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
     msg = first["msg"].removeprefix("Value error, ")
     if first["type"] == "extra_forbidden":
         msg = "unknown key (check its spelling against the model file's documentation)"
