@@ -136,7 +136,7 @@ def test_cardan_angles_round_trip(seed):
     tmp = np.zeros(4)
     mujoco.mju_mulQuat(tmp, parts[0], parts[1])   # intrinsic X, then Y', then Z''
     mujoco.mju_mulQuat(quat, tmp, parts[2])
-    p1, p2, p3, _ = rst.cardan_angles(quat)
+    p1, p2, p3 = rst.cardan_angles(quat)
     np.testing.assert_allclose([p1, p2, p3], angles, atol=1e-12)
 
 

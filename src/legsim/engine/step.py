@@ -88,10 +88,10 @@ class Engine:
                 mujoco.mj_step1(m, d)
                 if self.on_step is not None:
                     self.on_step(self)
-                status = forces.evaluate(d, dt)
+                record = bool(record_every) and i % record_every == 0
+                status = forces.evaluate(d, dt, record)
                 if status:
                     raise SimulationError(f"t = {d.time:.6f} s: {forces.describe_status(status)}")
-                record = record_every and (i + 1) % record_every == 0
                 if record:
                     snap = self._state_snapshot()
                 mujoco.mj_step2(m, d)

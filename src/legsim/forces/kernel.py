@@ -32,13 +32,16 @@ FAMILY_RESTRAINT = 1
 
 
 @numba.njit(cache=True)
-def evaluate_forces(dt, qpos, qvel, law_x, law_y, law_n,
+def evaluate_forces(dt, with_energy, qpos, qvel, law_x, law_y, law_n,
                     r_i, r_f, r_state, r_next, r_out, qfrc, xfrc):
-    """Zero the applied loads and add every family's; returns a status code (0 = fine)."""
+    """Zero the applied loads and add every family's; returns a status code (0 = fine).
+
+    Energy outputs are computed only when ``with_energy`` (on recorded steps).
+    """
     qfrc[:] = 0.0
     xfrc[:, :] = 0.0
     status = restraint_forces(dt, qpos, qvel, law_x, law_y, law_n, r_i, r_f, r_state, r_next,
-                              r_out, qfrc)
+                              r_out, qfrc, with_energy)
     if status != 0:
         return FAMILY_RESTRAINT * STATUS_STRIDE + status
     return 0
@@ -56,11 +59,11 @@ class ForceSystem:
         """(name, table) of each family, in kernel order."""
         return [("restraint", self.restraints)]
 
-    def evaluate(self, data, dt: float) -> int:
+    def evaluate(self, data, dt: float, with_energy: bool = True) -> int:
         """Write all loads into ``data.qfrc_applied`` and ``data.xfrc_applied``."""
         r = self.restraints
-        return evaluate_forces(dt, data.qpos, data.qvel, self.law_x, self.law_y, self.law_n,
-                               r.i_par, r.f_par, r.state, r.next_state, r.out,
+        return evaluate_forces(dt, with_energy, data.qpos, data.qvel, self.law_x, self.law_y,
+                               self.law_n, r.i_par, r.f_par, r.state, r.next_state, r.out,
                                data.qfrc_applied, data.xfrc_applied)
 
     def commit(self):

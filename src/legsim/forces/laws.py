@@ -6,7 +6,9 @@ extrapolated beyond its ends with the slopes of its end segments, so a linear la
 points, and a stiff "bottoming" branch is simply the last segment continued.
 
 All tables of a simulation live in one pool: ``law_x[k, :n]``, ``law_y[k, :n]`` with
-``n = law_n[k]``. Elements refer to their laws by row index ``k``.
+``n = law_n[k]``. Elements refer to their laws by row index ``k``. The second half of each
+``law_y`` row, ``law_y[k, TABLE_POINTS_MAX + i]``, holds the integral of the law from node 0 to
+node i, so an element's stored energy costs one segment search, not a sum over the table.
 
 Units are those of the element: N over m for belts and contacts, N·m over rad for restraints.
 """
@@ -73,13 +75,9 @@ def law_energy(law_x, law_y, law_n, k, x):
 
 @numba.njit(cache=True)
 def _antiderivative(law_x, law_y, law_n, k, x):
-    """Antiderivative of law k with value 0 at node 0."""
+    """Antiderivative of law k with value 0 at node 0 (node integrals are precomputed)."""
     i = _segment(law_x, law_n, k, x)
-    total = 0.0
-    # whole segments between node 0 and node i (trapezoids are exact for linear pieces)
-    for j in range(i):
-        total += 0.5 * (law_y[k, j] + law_y[k, j + 1]) * (law_x[k, j + 1] - law_x[k, j])
-    return total + _integral_from_node(law_x, law_y, law_n, k, i, x)
+    return law_y[k, TABLE_POINTS_MAX + i] + _integral_from_node(law_x, law_y, law_n, k, i, x)
 
 
 class LawPool:
@@ -102,14 +100,17 @@ class LawPool:
         return len(self._tables) - 1
 
     def arrays(self):
-        """``(law_x, law_y, law_n)`` for the kernels; padded rows repeat their last point."""
+        """``(law_x, law_y, law_n)`` for the kernels; padded rows repeat their last point, and
+        ``law_y``'s second half holds the node integrals (trapezoids: exact for linear pieces)."""
         count = max(len(self._tables), 1)
         law_x = np.zeros((count, TABLE_POINTS_MAX))
-        law_y = np.zeros((count, TABLE_POINTS_MAX))
+        law_y = np.zeros((count, 2 * TABLE_POINTS_MAX))
         law_n = np.full(count, 2, dtype=np.int64)
         law_x[:, 1] = 1.0  # a harmless zero law in an empty pool
         for k, (x, y) in enumerate(self._tables):
             n = x.size
             law_x[k, :n], law_y[k, :n], law_n[k] = x, y, n
-            law_x[k, n:], law_y[k, n:] = x[-1], y[-1]
+            law_x[k, n:TABLE_POINTS_MAX], law_y[k, n:TABLE_POINTS_MAX] = x[-1], y[-1]
+            nodes = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(x))])
+            law_y[k, TABLE_POINTS_MAX:TABLE_POINTS_MAX + n] = nodes
         return law_x, law_y, law_n

@@ -47,8 +47,10 @@ OUT_SIZE = 6
 
 @numba.njit(cache=True)
 def _restraint_moment(law_x, law_y, law_n, i_par, f_par, state, next_state, out, r, q, rate,
-                      dt):
-    """Restraint moment of row r at coordinate q and rate; writes trial state and outputs."""
+                      dt, with_energy):
+    """Restraint moment of row r at coordinate q and rate; writes trial state and outputs
+    (the energy columns only when ``with_energy``: they are closed forms of the state, needed
+    only on recorded steps)."""
     k = i_par[r, LAW]
     x = q - f_par[r, NEUTRAL]
     slope = f_par[r, SLOPE]
@@ -59,41 +61,53 @@ def _restraint_moment(law_x, law_y, law_n, i_par, f_par, state, next_state, out,
         next_state[r, POS_X], next_state[r, POS_F] = px, pf
         next_state[r, NEG_X], next_state[r, NEG_F] = state[r, NEG_X], state[r, NEG_F]
         elastic = f
-        stored, lost = hysteretic_energies(x, f, px, pf, slope, limit,
-                                           law_energy(law_x, law_y, law_n, k, x),
-                                           law_energy(law_x, law_y, law_n, k, px))
-        other = state[r, NEG_X]
-        f_other = -law_force(law_x, law_y, law_n, k, -other)[0]
-        lost += hysteretic_energies(0.0, 0.0, other, f_other, slope, limit, 0.0,
-                                    law_energy(law_x, law_y, law_n, k, -other))[1]
+        if not with_energy:
+            stored, lost = 0.0, 0.0
+        else:
+            stored, lost = _side_energies(law_x, law_y, law_n, k, x, f, px, pf, state[r, NEG_X],
+                                          -1.0, slope, limit)
     else:  # mirrored: the negative side as a one-sided element in -x
         f, px, pf = hysteretic_force(-x, -f_load, state[r, NEG_X], state[r, NEG_F], slope, limit)
         next_state[r, NEG_X], next_state[r, NEG_F] = px, pf
         next_state[r, POS_X], next_state[r, POS_F] = state[r, POS_X], state[r, POS_F]
         elastic = -f
-        stored, lost = hysteretic_energies(-x, f, px, pf, slope, limit,
-                                           law_energy(law_x, law_y, law_n, k, x),
-                                           law_energy(law_x, law_y, law_n, k, -px))
-        other = state[r, POS_X]
-        f_other = law_force(law_x, law_y, law_n, k, other)[0]
-        lost += hysteretic_energies(0.0, 0.0, other, f_other, slope, limit, 0.0,
-                                    law_energy(law_x, law_y, law_n, k, other))[1]
+        if not with_energy:
+            stored, lost = 0.0, 0.0
+        else:
+            stored, lost = _side_energies(law_x, law_y, law_n, k, x, f, px, pf, state[r, POS_X],
+                                          1.0, slope, limit)
     damping = f_par[r, DAMPING] * rate
     next_state[r, DAMPED] = state[r, DAMPED] + damping * rate * dt
     out[r, OUT_Q] = q
     out[r, OUT_RATE] = rate
     out[r, OUT_ELASTIC] = elastic
     out[r, OUT_MOMENT] = elastic + damping
-    out[r, OUT_STORED] = stored
-    out[r, OUT_DISSIPATED] = lost + state[r, DAMPED]
+    if with_energy:
+        out[r, OUT_STORED] = stored
+        out[r, OUT_DISSIPATED] = lost + state[r, DAMPED]
     return elastic + damping
 
 
 @numba.njit(cache=True)
-def cardan_angles(quat):
-    """X-Y'-Z'' Cardan angles (rad) and the rotation matrix of a unit quaternion (w, x, y, z)."""
+def _side_energies(law_x, law_y, law_n, k, x, f, px, pf, other_peak, other_sign, slope, limit):
+    """Stored energy of the loaded side and the hysteresis loss of both sides [J].
+
+    ``x`` is the signed excursion, ``f``/``px``/``pf`` the loaded side's force and peak (as
+    magnitudes), ``other_peak`` the other side's peak magnitude, ``other_sign`` its direction.
+    """
+    stored, lost = hysteretic_energies(abs(x), f, px, pf, slope, limit,
+                                       law_energy(law_x, law_y, law_n, k, x),
+                                       law_energy(law_x, law_y, law_n, k, -other_sign * px))
+    f_other = other_sign * law_force(law_x, law_y, law_n, k, other_sign * other_peak)[0]
+    lost += hysteretic_energies(0.0, 0.0, other_peak, f_other, slope, limit, 0.0,
+                                law_energy(law_x, law_y, law_n, k, other_sign * other_peak))[1]
+    return stored, lost
+
+
+@numba.njit(cache=True)
+def quat_to_matrix(quat, r):
+    """Rotation matrix of a unit quaternion (w, x, y, z) into ``r`` (3, 3)."""
     w, x, y, z = quat[0], quat[1], quat[2], quat[3]
-    r = np.empty((3, 3))
     r[0, 0] = 1 - 2 * (y * y + z * z)
     r[0, 1] = 2 * (x * y - w * z)
     r[0, 2] = 2 * (x * z + w * y)
@@ -103,66 +117,77 @@ def cardan_angles(quat):
     r[2, 0] = 2 * (x * z - w * y)
     r[2, 1] = 2 * (y * z + w * x)
     r[2, 2] = 1 - 2 * (x * x + y * y)
-    s2 = min(1.0, max(-1.0, r[0, 2]))
-    return math.atan2(-r[1, 2], r[2, 2]), math.asin(s2), math.atan2(-r[0, 1], r[0, 0]), r
 
 
 @numba.njit(cache=True)
-def _solve3(a, b):
-    """x with a x = b for a 3x3 matrix (Cramer's rule; a is well conditioned by the guard)."""
-    det = (a[0, 0] * (a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1])
-           - a[0, 1] * (a[1, 0] * a[2, 2] - a[1, 2] * a[2, 0])
-           + a[0, 2] * (a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]))
-    x = np.empty(3)
+def cardan_from_matrix(r):
+    """X-Y'-Z'' Cardan angles (rad) of R = Rx(p1) Ry(p2) Rz(p3)."""
+    s2 = min(1.0, max(-1.0, r[0, 2]))
+    return math.atan2(-r[1, 2], r[2, 2]), math.asin(s2), math.atan2(-r[0, 1], r[0, 0])
+
+
+@numba.njit(cache=True)
+def cardan_angles(quat):
+    """X-Y'-Z'' Cardan angles (rad) of a unit quaternion (w, x, y, z)."""
+    r = np.empty((3, 3))
+    quat_to_matrix(quat, r)
+    return cardan_from_matrix(r)
+
+
+@numba.njit(cache=True)
+def _cardan_restraint(dt, qpos, qvel, law_x, law_y, law_n, i_par, f_par, state, next_state, out,
+                      qfrc, r, rot, with_energy):
+    """The three rows r, r+1, r+2 of one ball joint; returns False past the guard."""
+    a0, d0 = i_par[r, QPOS], i_par[r, DOF]
+    quat_to_matrix(qpos[a0:a0 + 4], rot)
+    p1, p2, p3 = cardan_from_matrix(rot)
+    if abs(p2) > CARDAN_GUARD:
+        return False
+    c1, s1, c2 = math.cos(p1), math.sin(p1), math.cos(p2)
+    r02, r12, r22 = rot[0, 2], rot[1, 2], rot[2, 2]
+    wc0, wc1, wc2 = qvel[d0], qvel[d0 + 1], qvel[d0 + 2]
+    # angular velocity in the parent frame, then the Cardan rates: E dp = omega, E = [e1 e2 e3]
+    w0 = rot[0, 0] * wc0 + rot[0, 1] * wc1 + r02 * wc2
+    w1 = rot[1, 0] * wc0 + rot[1, 1] * wc1 + r12 * wc2
+    w2 = rot[2, 0] * wc0 + rot[2, 1] * wc1 + r22 * wc2
+    rate3 = (c1 * w2 - s1 * w1) / c2
+    rate2 = (r22 * w1 - r12 * w2) / c2
+    rate1 = w0 - r02 * rate3
+    m1 = _restraint_moment(law_x, law_y, law_n, i_par, f_par, state, next_state, out, r, p1,
+                           rate1, dt, with_energy)
+    m2 = _restraint_moment(law_x, law_y, law_n, i_par, f_par, state, next_state, out, r + 1, p2,
+                           rate2, dt, with_energy)
+    m3 = _restraint_moment(law_x, law_y, law_n, i_par, f_par, state, next_state, out, r + 2, p3,
+                           rate3, dt, with_energy)
+    # the conjugate torque: E^T tau = -M (parent frame), then to the child frame
+    t0 = -m1
+    b3 = -m3 - r02 * t0
+    t1 = (-m2 * r22 - s1 * b3) / c2
+    t2 = (c1 * b3 + m2 * r12) / c2
     for c in range(3):
-        m = a.copy()
-        for row in range(3):
-            m[row, c] = b[row]
-        x[c] = (m[0, 0] * (m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1])
-                - m[0, 1] * (m[1, 0] * m[2, 2] - m[1, 2] * m[2, 0])
-                + m[0, 2] * (m[1, 0] * m[2, 1] - m[1, 1] * m[2, 0])) / det
-    return x
+        qfrc[d0 + c] += rot[0, c] * t0 + rot[1, c] * t1 + rot[2, c] * t2
+    return True
 
 
 @numba.njit(cache=True)
 def restraint_forces(dt, qpos, qvel, law_x, law_y, law_n, i_par, f_par, state, next_state,
-                     out, qfrc):
-    """Add every restraint's generalised force to ``qfrc``.
+                     out, qfrc, with_energy=True):
+    """Add every restraint's generalised force to ``qfrc``; energy outputs if ``with_energy``.
 
     Returns 0, or 1 + the row of a Cardan restraint past its singularity guard.
     """
-    n = i_par.shape[0]
-    e = np.empty((3, 3))
-    rhs = np.empty(3)
-    for r in range(n):
+    rot = np.empty((3, 3))
+    for r in range(i_par.shape[0]):
         if i_par[r, KIND] == SCALAR:
             q, rate = qpos[i_par[r, QPOS]], qvel[i_par[r, DOF]]
             qfrc[i_par[r, DOF]] -= _restraint_moment(law_x, law_y, law_n, i_par, f_par, state,
-                                                     next_state, out, r, q, rate, dt)
-            continue
-        if i_par[r, KIND] != CARDAN or (r > 0 and i_par[r - 1, KIND] == CARDAN
-                                        and i_par[r - 1, QPOS] == i_par[r, QPOS]):
-            continue  # the three rows of one ball joint are handled at its first row
-        a0 = i_par[r, QPOS]
-        d0 = i_par[r, DOF]
-        p1, p2, p3, rot = cardan_angles(qpos[a0:a0 + 4])
-        if abs(p2) > CARDAN_GUARD:
-            return r + 1
-        c1, s1 = math.cos(p1), math.sin(p1)
-        # columns e1, e2, e3 in the parent frame
-        e[0, 0], e[1, 0], e[2, 0] = 1.0, 0.0, 0.0
-        e[0, 1], e[1, 1], e[2, 1] = 0.0, c1, s1
-        e[0, 2], e[1, 2], e[2, 2] = rot[0, 2], rot[1, 2], rot[2, 2]
-        omega = rot @ qvel[d0:d0 + 3]  # child-local angular velocity to the parent frame
-        rates = _solve3(e, omega)
-        angles = (p1, p2, p3)
-        for c in range(3):
-            rhs[c] = -_restraint_moment(law_x, law_y, law_n, i_par, f_par, state, next_state,
-                                        out, r + c, angles[c], rates[c], dt)
-        tau_parent = _solve3(e.T.copy(), rhs)  # E^T tau = -M
-        tau_child = rot.T @ tau_parent
-        for c in range(3):
-            qfrc[d0 + c] += tau_child[c]
+                                                     next_state, out, r, q, rate, dt,
+                                                     with_energy)
+        elif r == 0 or i_par[r - 1, KIND] != CARDAN or i_par[r - 1, QPOS] != i_par[r, QPOS]:
+            # the first of the three rows of a ball joint handles all three
+            if not _cardan_restraint(dt, qpos, qvel, law_x, law_y, law_n, i_par, f_par, state,
+                                     next_state, out, qfrc, r, rot, with_energy):
+                return r + 1
     return 0
 
 

@@ -192,6 +192,10 @@ class Meta(BaseModel):
     references: dict[str, str] = {}
 
 
+# soft tissues live in their own module; imported here so this edit stays in one place
+from legsim.model.tissues import AchillesTendon, Belt, check_tissues  # noqa: E402
+
+
 class Model(BaseModel):
     """A lower-extremity model: the validated content of one model file."""
 
@@ -201,6 +205,10 @@ class Model(BaseModel):
     root: str = Field(description="the body jointed to the rig (ground)")
     bodies: dict[str, Body]
     joints: dict[str, Joint]
+    ligaments: dict[str, Belt] = {}
+    muscles: dict[str, Belt] = {}
+    achilles: AchillesTendon | None = None
+    _tissues = model_validator(mode="after")(check_tissues)
 
     @model_validator(mode="after")
     def _tree(self):

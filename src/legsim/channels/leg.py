@@ -1,0 +1,61 @@
+"""The lower-extremity channels of the validation contract, from the raw engine channels.
+
+Sign conventions (validation.md): bone and pad forces positive in compression, belt forces
+positive in tension, ``ankle_dorsiflexion_deg`` positive in dorsiflexion,
+``ankle_inversion_deg`` and ``subtalar_inversion_deg`` positive in inversion. Channels that test
+data are compared with are SAE J211 CFC 600 filtered under their plain names; their unfiltered
+twins are ``<name>_raw_<unit>``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from legsim.channels.filters import cfc_filter
+from legsim.channels.result import Result
+
+#: contract name -> (raw channel, factor, unit, description); compression positive
+LOAD_CELL_CHANNELS = {
+    "tibia_compression_N": ("tibia_mid_force_z_N", -1.0, "N",
+                            "axial force at the tibia's mid-diaphysis bracket, + compression"),
+    "tibia_compression_distal_N": ("tibia_distal_force_z_N", -1.0, "N",
+                                   "axial force at the tibia's distal-third bracket, + compression"),
+    "tibia_moment_x_Nm": ("tibia_mid_moment_x_Nm", 1.0, "N m",
+                          "moment about the anterior axis at the tibia mid-diaphysis bracket"),
+    "tibia_moment_y_Nm": ("tibia_mid_moment_y_Nm", 1.0, "N m",
+                          "moment about the medial axis at the tibia mid-diaphysis bracket"),
+    "fibula_compression_N": ("fibula_mid_force_z_N", -1.0, "N",
+                             "axial force at the fibula's mid-diaphysis bracket, + compression"),
+}
+
+#: contract name -> (raw coordinate channel, factor to degrees with the contract's sign)
+ANGLE_CHANNELS = {
+    "ankle_dorsiflexion_deg": ("ankle_rotation_rad", -180.0 / math.pi,
+                               "ankle flexion, + dorsiflexion"),
+    "ankle_inversion_deg": ("ankle_second_rotation_rad", 180.0 / math.pi,
+                            "talar rotation about the foot's long axis, + inversion"),
+    "subtalar_inversion_deg": ("subtalar_rotation_rad", 180.0 / math.pi,
+                               "subtalar rotation about the Inman axis, + inversion (supination)"),
+}
+
+#: CFC class of the channels compared with test data
+TEST_DATA_CFC = 600
+
+
+def add_filtered(result: Result, name: str, raw_values, unit: str, description: str,
+                 cfc: int = TEST_DATA_CFC) -> None:
+    """Add ``name`` CFC filtered and its unfiltered twin ``<base>_raw_<unit>``."""
+    base, suffix = name.rsplit("_", 1)
+    result.add(f"{base}_raw_{suffix}", unit, raw_values, description + " (unfiltered)")
+    result.add(name, unit, cfc_filter(raw_values, result.output_rate_hz, cfc),
+               description + f" (SAE J211 CFC {cfc})")
+
+
+def add_leg_channels(result: Result) -> None:
+    """Add every contract channel whose raw source the model has."""
+    for name, (raw, factor, unit, description) in LOAD_CELL_CHANNELS.items():
+        if raw in result:
+            add_filtered(result, name, factor * result[raw], unit, description)
+    for name, (raw, factor, description) in ANGLE_CHANNELS.items():
+        if raw in result:
+            result.add(name, "deg", factor * result[raw], description)

@@ -1,0 +1,77 @@
+"""Writing a result: ``channels.csv`` and ``summary.json``, all or nothing.
+
+Files are first written into a hidden sibling folder that is renamed into place only when every
+file is complete, so a failed or interrupted run never leaves a half-written output folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from legsim.channels.result import Result
+
+
+def peaks(result: Result) -> dict:
+    """Largest value and its time for every channel (the summary's ``peaks``)."""
+    out = {}
+    for name, ch in result.channels.items():
+        i = int(np.argmax(ch.values))
+        out[name] = {"value": float(ch.values[i]), "time_s": float(result.time_s[i])}
+    return out
+
+
+def summary(result: Result) -> dict:
+    """The ``summary.json`` content (schema in validation.md)."""
+    return {
+        "scenario": result.scenario,
+        "peaks": peaks(result),
+        "events": [{"time_s": e.time_s, "what": e.what, **({"element": e.element}
+                                                           if e.element else {}),
+                    **({"value": e.value} if e.value is not None else {})}
+                   for e in result.events],
+        "injuries": [],
+        "risk": {},
+        "solver": dict(result.solver),
+    }
+
+
+def write_channels_csv(result: Result, path: Path) -> None:
+    """One row per sample: ``time_s`` then every channel, SI units in the names."""
+    names = result.names()
+    table = np.column_stack([result.time_s] + [result[n] for n in names])
+    np.savetxt(path, table, delimiter=",", header=",".join(["time_s"] + names), comments="",
+               fmt="%.9g")
+
+
+def write_outputs(result: Result, out_dir: str | Path, extra=None) -> Path:
+    """Write channels.csv and summary.json (and ``extra(tmp_dir)`` files) into ``out_dir``.
+
+    An existing ``out_dir`` is replaced only once the new one is complete.
+    """
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        write_channels_csv(result, tmp / "channels.csv")
+        with open(tmp / "summary.json", "w") as fh:
+            json.dump(summary(result), fh, indent=2)
+        if extra is not None:
+            extra(tmp)
+        if out_dir.exists():
+            old = out_dir.with_name(f".{out_dir.name}.old")
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(out_dir, old)
+            os.replace(tmp, out_dir)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir

@@ -1,0 +1,150 @@
+"""Soft tissues of the model file: ligaments and muscles as belts, and the Achilles rupture group.
+
+A belt is a tension-only line element through body-fixed points (MADYMO's belt; the paper's
+ligaments, gastrocnemius and soleus)::
+
+    origin o-----------o via ... o-----------o insertion        tension T >= 0 pulls each
+         (body 0)        (body j)              (body n)          segment's two ends together
+
+    length       L = sum of the segment lengths (origin -> vias -> insertion)
+    elongation   e = L - slack_length (strain e / slack_length when a law is in strain)
+    tension      T = law(e) [+ damping de/dt]   for e > 0, else 0      (the belt part)
+                   + F_s(e+ - e_d)                                     (the Maxwell part)
+
+The Maxwell branch is a spring F_s and a damper in series, parallel to the belt; it acts on the
+elongation beyond slack, e+ = max(e, 0), so a slack belt carries nothing (validation.md). Every
+point is given in M with the leg in its neutral pose, on the body named with it.
+
+In the file::
+
+    [ligaments.atfl]
+    origin = {body = "fibula_lower", point = {value = [...], unit = "m", source = "..."}}
+    insertion = {body = "talus", point = {...}}
+    law = {kind = "exponential", A = 23.7, B = 15.0, x_unit = "1", y_unit = "N", source = "..."}
+    slack_length = {value = 17.6, unit = "mm", source = "..."}
+    failure_force = {value = 231.0, unit = "N", source = "..."}
+    maxwell = {spring = {kind = "linear", ...}, damping = {value = 4.5, unit = "N s/mm", ...}}
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from legsim.model.laws import Law
+from legsim.model.quantity import Q
+
+_FROZEN = ConfigDict(extra="forbid", frozen=True)
+
+#: points closer than this [m] are one point: a segment between them has no direction
+MIN_SEGMENT_LENGTH = 1e-4
+
+
+def _check_belt_law(law: Law, where: str) -> None:
+    x_dim, y_dim = law.dimensions()
+    if x_dim not in ("length", "strain") or y_dim != "force":
+        raise ValueError(f"{where}: a belt law maps a strain or a length (x_unit) to a force "
+                         f"(y_unit), not {x_dim} to {y_dim}")
+
+
+class Attachment(BaseModel):
+    """A body-fixed point: ``point`` in M (neutral pose) on body ``body``."""
+
+    model_config = _FROZEN
+
+    body: str
+    point: Q("length", 3)
+
+
+class MaxwellBranch(BaseModel):
+    """Spring ``spring`` (tension-only) in series with a linear damper ``damping``."""
+
+    model_config = _FROZEN
+
+    spring: Law
+    damping: Q("linear_damping", positive=True)
+
+    @model_validator(mode="after")
+    def _units(self):
+        _check_belt_law(self.spring, "spring")
+        return self
+
+
+class Belt(BaseModel):
+    """A tension-only belt with an optional Maxwell element in parallel and a failure force.
+
+    ``damping`` [N s/m] acts on the elongation rate only while the belt is taut. A belt without
+    ``failure_force`` never ruptures on its own (a muscle ruptures with its tendon group).
+    """
+
+    model_config = _FROZEN
+
+    description: str = ""
+    origin: Attachment
+    via: list[Attachment] = []
+    insertion: Attachment
+    law: Law
+    slack_length: Q("length", positive=True)
+    damping: Q("linear_damping", nonnegative=True) | None = None
+    maxwell: MaxwellBranch | None = None
+    failure_force: Q("force", positive=True) | None = None
+
+    @model_validator(mode="after")
+    def _path(self):
+        _check_belt_law(self.law, "law")
+        path = self.path()
+        for j in range(len(path) - 1):
+            gap = np.linalg.norm(np.asarray(path[j].point.si) - np.asarray(path[j + 1].point.si))
+            if gap < MIN_SEGMENT_LENGTH:
+                if len(path) == 2:
+                    raise ValueError("insertion.point: the insertion is the origin (a belt "
+                                     "needs two distinct ends)")
+                raise ValueError(f"via: path points {j} and {j + 1} coincide "
+                                 f"({gap * 1e3:.3g} mm apart)")
+        return self
+
+    def path(self) -> list[Attachment]:
+        """The attachments in path order: origin, vias, insertion."""
+        return [self.origin, *self.via, self.insertion]
+
+
+class AchillesTendon(BaseModel):
+    """The tendon shared by ``members``: it ruptures when the resultant of their forces at the
+    common (calcaneal) insertion exceeds ``failure_force``; all members then carry zero."""
+
+    model_config = _FROZEN
+
+    description: str = ""
+    members: list[str] = Field(min_length=1)
+    failure_force: Q("force", positive=True)
+
+
+def check_tissues(model):
+    """Cross-references of a model's tissues (a pydantic ``after`` validator of ``Model``).
+
+    Raises ValueError naming the element and key: an attachment on an unknown body, a ligament
+    without a failure force, an Achilles member that is not a muscle or that inserts elsewhere.
+    """
+    for group in ("ligaments", "muscles"):
+        for name, belt in getattr(model, group).items():
+            ends = {"origin": belt.origin, "insertion": belt.insertion}
+            ends.update({f"via.{j}": a for j, a in enumerate(belt.via)})
+            for key, attachment in ends.items():
+                if attachment.body not in model.bodies:
+                    raise ValueError(f"{group}.{name}.{key}.body: no body {attachment.body!r} "
+                                     "in [bodies]")
+            if group == "ligaments" and belt.failure_force is None:
+                raise ValueError(f"ligaments.{name}.failure_force: required key is missing "
+                                 "(the paper predicts ligament failure)")
+    tendon = model.achilles
+    if tendon is not None:
+        if len(set(tendon.members)) != len(tendon.members):
+            raise ValueError("achilles.members: a muscle is listed twice")
+        for name in tendon.members:
+            if name not in model.muscles:
+                raise ValueError(f"achilles.members: no muscle {name!r} in [muscles]")
+        bodies = {model.muscles[name].insertion.body for name in tendon.members}
+        if len(bodies) != 1:
+            raise ValueError("achilles.members: the members must insert on one body "
+                             f"(found {', '.join(sorted(bodies))})")
+    return model
