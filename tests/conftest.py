@@ -31,3 +31,17 @@ def model_data():
 def model_dict(model_data):
     """A fresh, mutable copy of the built-in model file's content."""
     return copy.deepcopy(model_data)
+
+
+#: model-file sections of the soft tissues and contacts (issue 3), absent from the bare skeleton
+TISSUE_SECTIONS = ("ligaments", "muscles", "achilles", "contact_ellipsoids", "plane_contacts",
+                   "ellipsoid_contacts", "injury")
+
+
+@pytest.fixture(scope="session")
+def skeleton(model_data):
+    """The built-in leg without soft tissues and contacts: bodies, joints and restraints."""
+    from legsim.model.loader import model_from_dict
+
+    data = {k: v for k, v in copy.deepcopy(model_data).items() if k not in TISSUE_SECTIONS}
+    return model_from_dict(data, label="skeleton")

@@ -12,11 +12,12 @@ from pathlib import Path
 
 import legsim
 from legsim.model.quantity import Confidence
+from legsim.scenario import builtin
 
 
 def _run(args) -> int:
     model = legsim.load_model(args.model)
-    scenario = legsim.load_scenario(args.scenario)
+    scenario = builtin.load(args.scenario)
     result = legsim.simulate(model, scenario)
     from legsim.io.results import write_outputs
 
@@ -61,10 +62,12 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="legsim", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario file and write channels.csv, summary.json")
-    run.add_argument("scenario", help="scenario TOML file")
+    run.add_argument("scenario", help="a built-in scenario name (legsim scenarios) or a TOML file")
     run.add_argument("--out", type=Path, help="output folder (default out/<scenario name>)")
     run.add_argument("--model", type=Path, help="model TOML file (default: the built-in leg)")
     run.set_defaults(func=_run)
+    names = sub.add_parser("scenarios", help="list the built-in scenarios")
+    names.set_defaults(func=lambda args: print("\n".join(builtin.names())) or 0)
     model = sub.add_parser("model", help="check a model file and count its values by confidence")
     model.add_argument("model", nargs="?", type=Path, help="model TOML file (default: built-in)")
     model.set_defaults(func=_model)

@@ -24,7 +24,8 @@ def _below(model, body):
     return out
 
 
-def test_hanging_leg_load_cells_read_the_weight_below(model):
+def test_hanging_leg_load_cells_read_the_weight_below(skeleton):
+    model = skeleton
     built = build(model, gravity=(0, 0, -G))
     engine = Engine(built)
     engine.lock(*built.dofs)  # every hinge and slide; the midtarsal ball is held by its restraint
@@ -44,6 +45,7 @@ def test_hanging_leg_load_cells_read_the_weight_below(model):
 
 
 def test_load_cell_is_the_newton_euler_sum_of_its_subtree(model):
+    # the full leg: ligament, muscle and contact loads enter the sum through xfrc_applied
     """Moving, loaded leg: the sensor equals the subtree's m a - external loads (engine.md (f))."""
     import mujoco
 

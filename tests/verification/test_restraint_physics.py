@@ -14,7 +14,7 @@ from legsim.forces import restraint as rst
 from legsim.forces.laws import LawPool
 from legsim.model.loader import load_model, model_from_dict
 
-from ..conftest import FIXTURES
+from ..conftest import FIXTURES, TISSUE_SECTIONS
 
 
 def _crossings(t, q):
@@ -38,7 +38,9 @@ def test_hinge_oscillates_at_sqrt_k_over_i():
 
 
 def _conservative_leg(model_dict):
-    """The built-in leg with every restraint made linear and undamped."""
+    """The built-in skeleton with every restraint made linear and undamped."""
+    for section in TISSUE_SECTIONS:
+        model_dict.pop(section, None)
     stiffness = {"rad": 50.0, "mm": 1.0}
     for joint in model_dict["joints"].values():
         for dof, r in joint.get("restraints", {}).items():

@@ -4,17 +4,19 @@
 :class:`~legsim.engine.build.BuiltModel`) and the one compiled function that evaluates them all
 between ``mj_step1`` and ``mj_step2``.
 
-The force-element contract, shared by every family (restraints now; belts, plane contacts and
-ellipsoid contacts implement the same):
+The force-element contract, shared by every family (joint restraints, belts, plane contacts,
+ellipsoid contacts, rig loads):
 
 1. Parameters are plain arrays built once; no Python runs per element per step.
 2. A family reads the engine's arrays and its committed ``state``, and writes its loads into
    ``qfrc`` (joint-space, for torques internal to a joint) or ``xfrc`` (world-frame body wrenches
-   about the body's centre of mass, for everything that acts on a body).
-3. Internal states (hysteresis peaks, Maxwell elongations, dissipated energy) are written to
-   ``next_state`` as a trial; the engine calls ``commit()`` once the step is accepted.
+   about the body's centre of mass, for everything that acts on a body, so that the bracket load
+   cells read right).
+3. Internal states (hysteresis peaks, Maxwell elongations, warm starts, dissipated energy) are
+   written to ``next_state`` as a trial; the engine calls ``commit()`` once the step is accepted.
 4. Each element writes its channels into its row of ``out`` (force, stored and dissipated energy
-   included), so results never need a second evaluation.
+   included), so results never need a second evaluation; energies may be skipped on steps that are
+   not recorded (``with_energy``).
 5. The kernel returns 0, or a code naming the element that cannot go on (``describe_status``).
 """
 
@@ -23,48 +25,91 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from legsim.forces.belt import BeltTable, belt_forces
+from legsim.forces.contact_ellipsoid import EllipsoidContactTable, ellipsoid_contact_forces
+from legsim.forces.contact_plane import PlaneContactTable, plane_contact_forces
 from legsim.forces.laws import LawPool
 from legsim.forces.restraint import RestraintTable, restraint_forces
+from legsim.forces.rig_loads import RigLoadTable, rig_forces
 
 #: status codes are family * STATUS_STRIDE + 1 + row
 STATUS_STRIDE = 1_000_000
-FAMILY_RESTRAINT = 1
+FAMILIES = ("restraint", "belt", "plane_contact", "ellipsoid_contact", "rig")
+FAMILY_RESTRAINT, FAMILY_BELT, FAMILY_PLANE, FAMILY_PAIR, FAMILY_RIG = 1, 2, 3, 4, 5
 
 
 @numba.njit(cache=True)
-def evaluate_forces(dt, with_energy, qpos, qvel, law_x, law_y, law_n,
-                    r_i, r_f, r_state, r_next, r_out, qfrc, xfrc):
-    """Zero the applied loads and add every family's; returns a status code (0 = fine).
-
-    Energy outputs are computed only when ``with_energy`` (on recorded steps).
-    """
+def evaluate_forces(time, dt, with_energy, qpos, qvel, xpos, xmat, xipos, cvel, subtree_com,
+                    rootid, law_x, law_y, law_n,
+                    r_i, r_f, r_state, r_next, r_out,
+                    b_i, b_f, b_points, b_state, b_next, b_out,
+                    plate, p_i, p_f, p_shapes, p_state, p_next, p_out, p_work,
+                    e_i, e_f, e_shapes, e_state, e_next, e_out, e_work,
+                    g_i, g_f, g_state, g_next, g_out,
+                    qfrc, xfrc):
+    """Zero the applied loads and add every family's; returns a status code (0 = fine)."""
     qfrc[:] = 0.0
     xfrc[:, :] = 0.0
     status = restraint_forces(dt, qpos, qvel, law_x, law_y, law_n, r_i, r_f, r_state, r_next,
                               r_out, qfrc, with_energy)
     if status != 0:
         return FAMILY_RESTRAINT * STATUS_STRIDE + status
+    status = belt_forces(time, dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x, law_y,
+                         law_n, b_i, b_f, b_points, b_state, b_next, b_out, xfrc, with_energy)
+    if status != 0:
+        return FAMILY_BELT * STATUS_STRIDE + status
+    status = plane_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x, law_y,
+                                  law_n, plate, p_i, p_f, p_shapes, p_state, p_next, p_out, xfrc,
+                                  p_work)
+    if status != 0:
+        return FAMILY_PLANE * STATUS_STRIDE + status
+    status = ellipsoid_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x,
+                                      law_y, law_n, e_i, e_f, e_shapes, e_state, e_next, e_out,
+                                      xfrc, e_work)
+    if status != 0:
+        return FAMILY_PAIR * STATUS_STRIDE + status
+    rig_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, g_i, g_f, g_state, g_next, g_out,
+               xfrc)
     return 0
 
 
 class ForceSystem:
     """All force elements of a built model, ready for the step loop."""
 
-    def __init__(self, built):
+    def __init__(self, built, rig_loads=()):
         self.pool = LawPool()
         self.restraints = RestraintTable(built, self.pool)
+        self.belts = BeltTable(built, self.pool)
+        self.plane_contacts = PlaneContactTable(built, self.pool)
+        self.ellipsoid_contacts = EllipsoidContactTable(built, self.pool)
+        self.rig = RigLoadTable(rig_loads)
         self.law_x, self.law_y, self.law_n = self.pool.arrays()
+        self._rootid = np.ascontiguousarray(built.mj.body_rootid, dtype=np.int64)
+        self._args = None
 
     def families(self):
         """(name, table) of each family, in kernel order."""
-        return [("restraint", self.restraints)]
+        return list(zip(FAMILIES, (self.restraints, self.belts, self.plane_contacts,
+                                   self.ellipsoid_contacts, self.rig)))
+
+    def bind(self, data):
+        """Fix the argument list for one MjData (its arrays keep their addresses)."""
+        r, b, p, e, g = (t for _, t in self.families())
+        self._args = (data.qpos, data.qvel, data.xpos, data.xmat, data.xipos, data.cvel,
+                      data.subtree_com, self._rootid, self.law_x, self.law_y, self.law_n,
+                      r.i_par, r.f_par, r.state, r.next_state, r.out,
+                      b.i_par, b.f_par, b.points, b.state, b.next_state, b.out,
+                      p.plate, p.i_par, p.f_par, p.shapes, p.state, p.next_state, p.out, p.work,
+                      e.i_par, e.f_par, e.shapes, e.state, e.next_state, e.out, e.work,
+                      g.i_par, g.f_par, g.state, g.next_state, g.out,
+                      data.qfrc_applied, data.xfrc_applied)
+        self._data = data
 
     def evaluate(self, data, dt: float, with_energy: bool = True) -> int:
         """Write all loads into ``data.qfrc_applied`` and ``data.xfrc_applied``."""
-        r = self.restraints
-        return evaluate_forces(dt, with_energy, data.qpos, data.qvel, self.law_x, self.law_y,
-                               self.law_n, r.i_par, r.f_par, r.state, r.next_state, r.out,
-                               data.qfrc_applied, data.xfrc_applied)
+        if self._args is None or self._data is not data:
+            self.bind(data)
+        return evaluate_forces(data.time, dt, with_energy, *self._args)
 
     def commit(self):
         """Accept the trial states of every family."""
@@ -74,17 +119,11 @@ class ForceSystem:
     def describe_status(self, status: int) -> str:
         """The element a non-zero status code names."""
         family, row = divmod(status, STATUS_STRIDE)
-        table = dict(self.families())[{FAMILY_RESTRAINT: "restraint"}[family]]
-        name = table.names[row - 1]
+        name, table = self.families()[family - 1]
+        element = table.names[row - 1]
         if family == FAMILY_RESTRAINT:
-            return (f"Cardan restraint {name} passed its singularity guard "
+            return (f"Cardan restraint {element} passed its singularity guard "
                     "(second Cardan angle beyond +-85 deg)")
-        return name
-
-    def stored_energy(self) -> float:
-        """Elastic energy stored in every element [J]."""
-        return float(sum(np.sum(t.out[:, t.OUT_STORED_COLUMN]) for _, t in self.families()))
-
-    def dissipated_energy(self) -> float:
-        """Energy dissipated so far by every element [J]."""
-        return float(sum(np.sum(t.out[:, t.OUT_DISSIPATED_COLUMN]) for _, t in self.families()))
+        if family == FAMILY_PAIR:
+            return f"ellipsoid contact {element}: the common-normal solve did not converge"
+        return f"{name} {element} cannot go on"

@@ -192,8 +192,13 @@ class Meta(BaseModel):
     references: dict[str, str] = {}
 
 
+# contact surfaces live in their own module; imported here so this edit stays in one place
+from legsim.model.contacts import Ellipsoid, EllipsoidContact, PlaneContact, check_contacts
+
 # soft tissues live in their own module; imported here so this edit stays in one place
-from legsim.model.tissues import AchillesTendon, Belt, check_tissues  # noqa: E402
+from legsim.model.tissues import AchillesTendon, Belt, check_tissues
+# injury criteria and risk functions likewise (legsim.model.injury)
+from legsim.model.injury import InjurySection  # noqa: E402
 
 
 class Model(BaseModel):
@@ -209,6 +214,11 @@ class Model(BaseModel):
     muscles: dict[str, Belt] = {}
     achilles: AchillesTendon | None = None
     _tissues = model_validator(mode="after")(check_tissues)
+    contact_ellipsoids: dict[str, Ellipsoid] = {}
+    plane_contacts: dict[str, PlaneContact] = {}
+    ellipsoid_contacts: dict[str, EllipsoidContact] = {}
+    _contacts = model_validator(mode="after")(check_contacts)
+    injury: InjurySection | None = None
 
     @model_validator(mode="after")
     def _tree(self):

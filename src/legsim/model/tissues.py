@@ -29,7 +29,7 @@ In the file::
 from __future__ import annotations
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from legsim.model.laws import Law
 from legsim.model.quantity import Q
@@ -40,11 +40,19 @@ _FROZEN = ConfigDict(extra="forbid", frozen=True)
 MIN_SEGMENT_LENGTH = 1e-4
 
 
-def _check_belt_law(law: Law, where: str) -> None:
+def _belt_law(law: Law) -> Law:
     x_dim, y_dim = law.dimensions()
     if x_dim not in ("length", "strain") or y_dim != "force":
-        raise ValueError(f"{where}: a belt law maps a strain or a length (x_unit) to a force "
-                         f"(y_unit), not {x_dim} to {y_dim}")
+        raise ValueError(f"a belt law maps a strain or a length (x_unit) to a force (y_unit), "
+                         f"not {x_dim} to {y_dim}")
+    return law
+
+
+def _apart(a, b, what: str, other: str) -> None:
+    gap = float(np.linalg.norm(np.asarray(a.point.si) - np.asarray(b.point.si)))
+    if gap < MIN_SEGMENT_LENGTH:
+        raise ValueError(f"{what} coincides with {other} ({gap * 1e3:.3g} mm apart): a belt "
+                         "segment needs two distinct ends")
 
 
 class Attachment(BaseModel):
@@ -64,10 +72,7 @@ class MaxwellBranch(BaseModel):
     spring: Law
     damping: Q("linear_damping", positive=True)
 
-    @model_validator(mode="after")
-    def _units(self):
-        _check_belt_law(self.spring, "spring")
-        return self
+    _spring_units = field_validator("spring")(_belt_law)
 
 
 class Belt(BaseModel):
@@ -89,19 +94,26 @@ class Belt(BaseModel):
     maxwell: MaxwellBranch | None = None
     failure_force: Q("force", positive=True) | None = None
 
-    @model_validator(mode="after")
-    def _path(self):
-        _check_belt_law(self.law, "law")
-        path = self.path()
-        for j in range(len(path) - 1):
-            gap = np.linalg.norm(np.asarray(path[j].point.si) - np.asarray(path[j + 1].point.si))
-            if gap < MIN_SEGMENT_LENGTH:
-                if len(path) == 2:
-                    raise ValueError("insertion.point: the insertion is the origin (a belt "
-                                     "needs two distinct ends)")
-                raise ValueError(f"via: path points {j} and {j + 1} coincide "
-                                 f"({gap * 1e3:.3g} mm apart)")
-        return self
+    _law_units = field_validator("law")(_belt_law)
+
+    @field_validator("via")
+    @classmethod
+    def _vias_apart(cls, via: list[Attachment], info: ValidationInfo):
+        if "origin" in info.data:
+            path = [info.data["origin"], *via]
+            for j in range(1, len(path)):
+                _apart(path[j - 1], path[j], f"point {j - 1}",
+                       "the origin" if j == 1 else f"point {j - 2}")
+        return via
+
+    @field_validator("insertion")
+    @classmethod
+    def _insertion_apart(cls, insertion: Attachment, info: ValidationInfo):
+        if "origin" in info.data and "via" in info.data:  # else reported on their own keys
+            via = info.data["via"]
+            _apart(via[-1] if via else info.data["origin"], insertion, "the insertion",
+                   f"via point {len(via) - 1}" if via else "the origin")
+        return insertion
 
     def path(self) -> list[Attachment]:
         """The attachments in path order: origin, vias, insertion."""

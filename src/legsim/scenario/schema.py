@@ -1,19 +1,36 @@
 """The scenario file: what is simulated, for how long, and how it is sampled.
 
-Keys (validation.md; the footplate and preload sections arrive with the plantar-impact
-experiment)::
+Keys (validation.md)::
 
-    name = "free-swing"
-    duration_ms = 100.0          # simulated time after t = 0
+    name = "low-force-dorsiflexed"
+    duration_ms = 60.0           # simulated time after t = 0
     output_rate_hz = 10000       # channel sample rate; the step must divide its period
     [ankle]
-    initial_flexion_deg = 0.0    # + dorsiflexion, - plantarflexion
+    initial_flexion_deg = 10.0   # + dorsiflexion, - plantarflexion
     [knee]
     initial_flexion_deg = 60.0   # + flexion
+    [footplate]                  # optional: without it the leg just hangs in the rig
+    rotation_y_deg = 0.0         # about the leg's Y (pitch): + conforms a plantarflexed foot
+    rotation_x_deg = 0.0         # about the leg's X: + inverts the conformed foot, - everts
+    friction = 0.6               # foot-plate Coulomb coefficient (paper)
+    [footplate.pulse]            # parametric ...
+    velocity_m_s = 1.0
+    rise_ms = 2.0
+    stroke_mm = 10.0
+    # ... or a table: time_ms = [...], displacement_mm = [...]
+    [preload]
+    harness_N = 350.0            # ankle preload by the harness (paper: half body weight)
+    bracing_N = 0.0              # downward pull on the knee
+    [positioning]                # optional; defaults follow the paper
+    start_s = -0.7
+    approach_gap_mm = 5.0
+    approach_acceleration_m_s2 = 2.0
+    harness_ramp_ms = 200.0
+    harness_lock_s = -0.01
     [solver]                     # optional; defaults are the converged ones (README)
     time_step_s = 1e-5
     [model_overrides]            # optional: dotted paths into the model file
-    "joints.knee.restraints.slide.damping" = 400.0
+    "ligaments.atfl.failure_force_N" = 200.0
 """
 
 from __future__ import annotations
@@ -38,6 +55,77 @@ class JointStart(BaseModel):
     initial_flexion_deg: float = Field(0.0, ge=-90.0, le=150.0, allow_inf_nan=False)
 
 
+class Pulse(BaseModel):
+    """The intrusion: a parametric velocity pulse or a displacement table."""
+
+    model_config = _FROZEN
+    velocity_m_s: float | None = Field(None, gt=0.0, le=8.0, allow_inf_nan=False)
+    rise_ms: float | None = Field(None, gt=0.0, le=100.0, allow_inf_nan=False)
+    stroke_mm: float | None = Field(None, gt=0.0, le=80.0, allow_inf_nan=False)
+    time_ms: list[float] | None = None
+    displacement_mm: list[float] | None = None
+
+    @model_validator(mode="after")
+    def _one_form(self):
+        parametric = [self.velocity_m_s, self.rise_ms, self.stroke_mm]
+        table = [self.time_ms, self.displacement_mm]
+        if all(v is not None for v in parametric) and all(v is None for v in table):
+            if self.stroke_mm * 1e-3 < self.velocity_m_s * self.rise_ms * 1e-3 * (1 - 1e-12):
+                raise ValueError(f"stroke_mm ({self.stroke_mm:g}) is shorter than the two velocity "
+                                 f"ramps need (velocity_m_s x rise_ms = "
+                                 f"{self.velocity_m_s * self.rise_ms:g} mm)")
+            return self
+        if all(v is not None for v in table) and all(v is None for v in parametric):
+            t, u = self.time_ms, self.displacement_mm
+            if len(t) != len(u) or len(t) < 2:
+                raise ValueError("time_ms and displacement_mm need the same length, at least 2")
+            if not all(math.isfinite(x) for x in t + u):
+                raise ValueError("time_ms and displacement_mm must be finite")
+            if t[0] != 0.0 or u[0] != 0.0:
+                raise ValueError("the table must start at time_ms = 0 with displacement_mm = 0")
+            if any(b <= a for a, b in zip(t, t[1:])):
+                raise ValueError("time_ms must increase strictly")
+            if max(abs(x) for x in u) > 80.0:
+                raise ValueError("displacement_mm beyond the 80 mm stroke of the rig")
+            return self
+        raise ValueError("give either velocity_m_s, rise_ms and stroke_mm, or time_ms and "
+                         "displacement_mm")
+
+    def build(self):
+        """The :class:`legsim.scenario.pulse.Pulse` this describes (SI)."""
+        from legsim.scenario.pulse import Pulse as PulseShape
+
+        if self.time_ms is not None:
+            return PulseShape(times=[x * 1e-3 for x in self.time_ms],
+                              displacements=[x * 1e-3 for x in self.displacement_mm])
+        return PulseShape(self.velocity_m_s, self.rise_ms * 1e-3, self.stroke_mm * 1e-3)
+
+
+class Footplate(BaseModel):
+    model_config = _FROZEN
+    rotation_y_deg: float = Field(0.0, ge=-45.0, le=45.0, allow_inf_nan=False)
+    rotation_x_deg: float = Field(0.0, ge=-45.0, le=45.0, allow_inf_nan=False)
+    friction: float = Field(0.6, ge=0.0, le=2.0, allow_inf_nan=False)
+    pulse: Pulse
+
+
+class Preload(BaseModel):
+    model_config = _FROZEN
+    harness_N: float = Field(350.0, ge=0.0, le=2000.0, allow_inf_nan=False)
+    bracing_N: float = Field(0.0, ge=0.0, le=2000.0, allow_inf_nan=False)
+
+
+class Positioning(BaseModel):
+    """The pre-impact phase (paper: from t = -0.7 s; harness locked at t = -0.01 s)."""
+
+    model_config = _FROZEN
+    start_s: float = Field(-0.7, lt=-0.05, ge=-5.0, allow_inf_nan=False)
+    approach_gap_mm: float = Field(5.0, gt=0.0, le=50.0, allow_inf_nan=False)
+    approach_acceleration_m_s2: float = Field(2.0, gt=0.0, le=100.0, allow_inf_nan=False)
+    harness_ramp_ms: float = Field(200.0, gt=0.0, le=2000.0, allow_inf_nan=False)
+    harness_lock_s: float = Field(-0.01, lt=0.0, ge=-1.0, allow_inf_nan=False)
+
+
 class Solver(BaseModel):
     model_config = _FROZEN
     time_step_s: float = Field(DEFAULT_TIME_STEP, gt=0.0, le=1e-3, allow_inf_nan=False)
@@ -53,6 +141,9 @@ class Scenario(BaseModel):
     output_rate_hz: float = Field(10_000.0, gt=0.0, le=1e6, allow_inf_nan=False)
     ankle: JointStart = JointStart()
     knee: JointStart = JointStart(initial_flexion_deg=60.0)
+    footplate: Footplate | None = None
+    preload: Preload = Preload()
+    positioning: Positioning = Positioning()
     solver: Solver = Solver()
     model_overrides: dict[str, float | int | str | list[float]] = {}
 
@@ -63,6 +154,13 @@ class Scenario(BaseModel):
             raise ValueError(
                 f"output_rate_hz ({self.output_rate_hz:g}) must sample every whole number of "
                 f"solver steps (time_step_s = {self.solver.time_step_s:g})")
+        return self
+
+    @model_validator(mode="after")
+    def _phases_fit(self):
+        p = self.positioning
+        if p.harness_lock_s <= p.start_s:
+            raise ValueError("positioning.harness_lock_s must come after positioning.start_s")
         return self
 
     @property

@@ -1,0 +1,208 @@
+"""Ellipsoid-ellipsoid contacts between bodies (MADYMO ellipsoid-ellipsoid; talus and malleoli,
+distal tibia and fibula), and the MuJoCo geoms that show every contact ellipsoid.
+
+::
+
+       first (body 1)              second (body 2)
+          .-----.                    .-----.
+         (  c1   )  P1 <-- delta --> P2  c2  )     n: common normal from first to second,
+          '-----'       n ---->      '-----'       outward at P1, inward at P2
+
+Per contact and step:
+
+1. common normal n, surface points P1, P2 and penetration delta (``ellipsoid_geometry``: Newton
+   on the support-function gap, warm-started from the committed normal in ``state``; a failed
+   warm start is retried from c2 - c1; if that fails too while the bounding spheres overlap,
+   the kernel stops and names the contact);
+2. penetration rate = n.(v_1(P1) - v_2(P2)) with the bodies' material-point velocities (exact:
+   the gap is stationary in n); > 0 while compressing;
+3. normal force F_n >= 0 exactly as for plane contacts (``contact_plane.normal_force``);
+4. force point p = P1 + s (P2 - P1): s = 0 on the first surface, 0.5 midway, 1 on the second;
+5. friction F_t = -mu F_n v_t / max(|v_t|, v_s), v_t the tangential part of v_2(p) - v_1(p);
+6. F_n n + F_t on body 2 and -(F_n n + F_t) on body 1, both at p (equal and opposite, the same
+   point: linear and angular momentum are conserved).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numba
+import numpy as np
+
+from legsim.forces.bodies import apply_point_force, point_velocity
+from legsim.forces.contact_plane import (
+    F_PAR_SIZE,
+    FORCE_POINT,
+    OUT_COMMON,
+    OUT_DISSIPATED,
+    OUT_STORED,
+    SEMI_AXES,
+    SHAPE_SIZE,
+    characteristic_row,
+    ellipsoid_pose,
+    finish_row,
+    friction_force,
+    normal_force,
+    shape_row,
+)
+from legsim.forces.contact_plane import STATE_SIZE as PLANE_STATE_SIZE
+from legsim.forces.ellipsoid_geometry import ellipsoid_ellipsoid_common_normal
+from legsim.model.contacts import PENETRATION_SPAN
+
+# integer parameters
+BODY1, BODY2, LAW = 0, 1, 2
+# state: the plane family's (peak, damping and friction work), then the warm-start normal
+NORMAL = PLANE_STATE_SIZE
+STATE_SIZE = PLANE_STATE_SIZE + 3
+# outputs: the plane family's first OUT_COMMON columns, then the solver's
+OUT_SOLUTION = OUT_COMMON          # 22-30: normal, P1, P2 (world)
+OUT_ITERATIONS = OUT_COMMON + 9    # 31: Newton iterations this step
+OUT_SIZE = OUT_COMMON + 10
+WORK_ROWS = 11
+#: Newton iterations from a warm start, from a cold start, and the step tolerance [rad]
+MAX_ITER, COLD_MAX_ITER, ANGLE_TOL = 20, 60, 1e-12
+#: prefix of the MuJoCo geom of each contact ellipsoid
+GEOM_PREFIX = "contact_"
+
+
+@numba.njit(cache=True)
+def ellipsoid_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x, law_y,
+                             law_n, i_par, f_par, shapes, state, next_state, out, xfrc, work):
+    """Add every ellipsoid pair's loads to ``xfrc`` (nbody, 6) [N, N m about the body COM].
+
+    Parameters
+    ----------
+    dt : float
+        Step [s], for the damping and friction work.
+    xpos, xmat, xipos, cvel, subtree_com, rootid : ndarray
+        MuJoCo's arrays after ``mj_step1`` (see ``forces.bodies``).
+    law_x, law_y, law_n : ndarray
+        The law pool (``forces.laws``).
+    i_par, f_par, shapes, state, next_state, out, work : ndarray
+        The arrays of an :class:`EllipsoidContactTable`.
+
+    Returns
+    -------
+    int
+        0, or 1 + the row whose common normal did not converge with the bodies this close.
+    """
+    rot1, rot2 = work[0:3], work[3:6]
+    c1, c2, point, v1, v2 = work[6], work[7], work[8], work[9], work[10]
+    for r in range(i_par.shape[0]):
+        b1, b2 = i_par[r, BODY1], i_par[r, BODY2]
+        shape1, shape2 = shapes[r, 0:SHAPE_SIZE], shapes[r, SHAPE_SIZE:2 * SHAPE_SIZE]
+        ellipsoid_pose(xpos, xmat, b1, shape1, c1, rot1)
+        ellipsoid_pose(xpos, xmat, b2, shape2, c2, rot2)
+        a1, a2 = shape1[SEMI_AXES:SEMI_AXES + 3], shape2[SEMI_AXES:SEMI_AXES + 3]
+        sol = out[r, OUT_SOLUTION:OUT_SOLUTION + 9]
+        delta, iters, ok = ellipsoid_ellipsoid_common_normal(
+            c1, rot1, a1, c2, rot2, a2, state[r, NORMAL:NORMAL + 3], sol, MAX_ITER, ANGLE_TOL)
+        if not ok:
+            point[:] = 0.0  # a zero guess means c2 - c1
+            delta, more, ok = ellipsoid_ellipsoid_common_normal(
+                c1, rot1, a1, c2, rot2, a2, point, sol, COLD_MAX_ITER, ANGLE_TOL)
+            iters += more
+            reach = max(a1[0], a1[1], a1[2]) + max(a2[0], a2[1], a2[2])
+            apart = np.sqrt((c2[0] - c1[0]) ** 2 + (c2[1] - c1[1]) ** 2 + (c2[2] - c1[2]) ** 2)
+            if not ok and apart < reach:  # bounding spheres overlap: delta is needed
+                return r + 1
+        n = sol[0:3]
+        for i in range(3):
+            next_state[r, NORMAL + i] = n[i]
+        point_velocity(cvel, subtree_com, rootid, b1, sol[3:6], v1)
+        point_velocity(cvel, subtree_com, rootid, b2, sol[6:9], v2)
+        rate = 0.0
+        for i in range(3):
+            rate += n[i] * (v1[i] - v2[i])
+        f_n = normal_force(law_x, law_y, law_n, i_par[r, LAW], f_par, r, delta, rate, dt,
+                           state, next_state, out)
+        s = f_par[r, FORCE_POINT]
+        for i in range(3):
+            point[i] = sol[3 + i] + s * (sol[6 + i] - sol[3 + i])
+        point_velocity(cvel, subtree_com, rootid, b1, point, v1)
+        point_velocity(cvel, subtree_com, rootid, b2, point, v2)
+        for i in range(3):
+            v2[i] -= v1[i]
+        friction_force(f_par, r, f_n, v2, n, dt, state, next_state, out)
+        fx, fy, fz = finish_row(r, f_n, n, point, state, out)
+        out[r, OUT_ITERATIONS] = iters
+        if f_n > 0.0:
+            apply_point_force(xipos, xfrc, b2, point, fx, fy, fz)
+            apply_point_force(xipos, xfrc, b1, point, -fx, -fy, -fz)
+    return 0
+
+
+class EllipsoidContactTable:
+    """Parameter, state and output arrays of all ellipsoid pairs of a built model.
+
+    ``i_par`` (n, 3): MuJoCo body ids of the first and second ellipsoid, law row. ``f_par``
+    (n, 7): as :class:`~legsim.forces.contact_plane.PlaneContactTable`. ``shapes`` (n, 30): the
+    first then the second ellipsoid (centre in its body frame, axes row-major, semi-axes).
+    ``state`` (n, 7): peak penetration [m] and force [N], damping and friction work [J], the
+    committed common normal (warm start; zero = start from c2 - c1).
+
+    ``out`` columns 0-21 as the plane family's, with the force on the second body: 0 normal
+    force F_n >= 0 [N]; 1 elastic; 2 damping; 3 |friction|; 4-6 friction on the second body
+    (world) [N]; 7 |resultant|; 8 penetration [m] (< 0: gap); 9 rate [m/s]; 10-12 force point;
+    13-15 common normal (first to second); 16 slip speed; 17 stored [J]; 18 dissipated [J] =
+    19 hysteresis + 20 damping + 21 friction. Then 22-24 normal, 25-27 P1, 28-30 P2 (world) and
+    31 the Newton iterations of the step.
+    """
+
+    OUT_STORED_COLUMN = OUT_STORED
+    OUT_DISSIPATED_COLUMN = OUT_DISSIPATED
+
+    def __init__(self, built, pool):
+        m = built.model
+        self._fill(m.ellipsoid_contacts, m.contact_ellipsoids, built.body_ids,
+                   built.frame_origin, pool)
+
+    @classmethod
+    def from_parts(cls, contacts, ellipsoids, body_ids, frame_origin, pool):
+        """A table from model objects and a body map, without a built leg (test rigs)."""
+        table = cls.__new__(cls)
+        table._fill(contacts, ellipsoids, body_ids, frame_origin, pool)
+        return table
+
+    def _fill(self, contacts, ellipsoids, body_ids, frame_origin, pool):
+        rows_i, rows_f, rows_s, self.names = [], [], [], []
+        for name, c in contacts.items():
+            e1, e2 = ellipsoids[c.first], ellipsoids[c.second]
+            law = pool.add(*c.characteristic.loading.table(*PENETRATION_SPAN))
+            rows_i.append((body_ids[e1.body], body_ids[e2.body], law))
+            rows_f.append(characteristic_row(c.characteristic, c.force_point))
+            rows_s.append(np.concatenate([shape_row(e1, frame_origin[e1.body]),
+                                          shape_row(e2, frame_origin[e2.body])]))
+            self.names.append(name)
+        count = len(self.names)
+        self.i_par = np.array(rows_i, dtype=np.int64).reshape(count, 3)
+        self.f_par = np.array(rows_f, dtype=float).reshape(count, F_PAR_SIZE)
+        self.shapes = np.array(rows_s, dtype=float).reshape(count, 2 * SHAPE_SIZE)
+        self.state = np.zeros((count, STATE_SIZE))
+        self.next_state = np.zeros_like(self.state)
+        self.out = np.zeros((count, OUT_SIZE))
+        self.work = np.zeros((WORK_ROWS, 3))
+
+    def commit(self):
+        """Accept the trial state of the step just taken."""
+        self.state[:] = self.next_state
+
+
+def add_contact_geoms(model, group: int = 3, rgba=(0.85, 0.55, 0.35, 0.5)):
+    """A ``decorate(spec, bodies, origin)`` for :func:`legsim.engine.build.build` that adds each
+    contact ellipsoid of ``model`` as a MuJoCo ellipsoid geom named ``contact_<name>``.
+
+    The geoms take part in no MuJoCo contact (contype = conaffinity = 0) and carry no inertia
+    (the builder gives every body its inertia explicitly); they exist for renders and for
+    ``mj_geomDistance`` oracles.
+    """
+    def decorate(spec, bodies, origin):
+        for name, e in model.contact_ellipsoids.items():
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, np.ascontiguousarray(e.axes()).ravel())
+            bodies[e.body].add_geom(
+                name=f"{GEOM_PREFIX}{name}", type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+                size=np.asarray(e.semi_axes.si, dtype=float),
+                pos=np.asarray(e.centre.si, dtype=float) - origin[e.body], quat=quat,
+                contype=0, conaffinity=0, group=group, rgba=list(rgba))
+    return decorate

@@ -1,0 +1,99 @@
+"""Rig loads on the leg: the preload harness and the bracing pull (external forces).
+
+Each row acts at a body-fixed point along a fixed world direction d::
+
+    CONSTANT   F = F0 d                            (bracing; the harness while its mass hangs)
+    TETHER     F = max(0, F0 + k (p_lock - p) . d) d  (the harness once its mass is locked: a
+                                                    tension-only strap of stiffness k that holds
+                                                    the preload and pulls harder when the point
+                                                    is pushed back against d)
+
+F0 is changed by the scenario between steps (the harness ramps in). These are external loads: their
+work on the leg, integral of F . v dt, is accumulated on accepted steps for the energy balance.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from legsim.forces.bodies import apply_point_force, point_velocity, point_world
+
+CONSTANT, TETHER = 0, 1
+# integer parameters
+BODY, MODE = 0, 1
+# float parameters: point (body frame), direction (world), F0, k, lock point (world)
+POINT, DIRECTION, MAGNITUDE, STIFFNESS, LOCK = 0, 3, 6, 7, 8
+F_PAR_SIZE = 11
+# state / outputs
+WORK = 0
+STATE_SIZE = 1
+OUT_FORCE, OUT_POWER, OUT_WORK, OUT_STORED, OUT_DISSIPATED = 0, 1, 2, 3, 4
+OUT_SIZE = 5
+
+
+@numba.njit(cache=True)
+def rig_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, i_par, f_par, state, next_state,
+               out, xfrc):
+    """Add every rig load to ``xfrc``; returns 0."""
+    p = np.empty(3)
+    v = np.empty(3)
+    for r in range(i_par.shape[0]):
+        b = i_par[r, BODY]
+        point_world(xpos, xmat, b, f_par[r, POINT:POINT + 3], p)
+        d0, d1, d2 = f_par[r, DIRECTION], f_par[r, DIRECTION + 1], f_par[r, DIRECTION + 2]
+        force = f_par[r, MAGNITUDE]
+        if i_par[r, MODE] == TETHER:
+            pull_back = ((f_par[r, LOCK] - p[0]) * d0 + (f_par[r, LOCK + 1] - p[1]) * d1
+                         + (f_par[r, LOCK + 2] - p[2]) * d2)
+            force = max(0.0, force + f_par[r, STIFFNESS] * pull_back)
+        apply_point_force(xipos, xfrc, b, p, force * d0, force * d1, force * d2)
+        point_velocity(cvel, subtree_com, rootid, b, p, v)
+        power = force * (v[0] * d0 + v[1] * d1 + v[2] * d2)
+        next_state[r, WORK] = state[r, WORK] + power * dt
+        out[r, OUT_FORCE] = force
+        out[r, OUT_POWER] = power
+        out[r, OUT_WORK] = state[r, WORK]
+    return 0
+
+
+class RigLoadTable:
+    """The harness and bracing rows; the scenario sets their magnitudes and modes."""
+
+    OUT_STORED_COLUMN = OUT_STORED      # external loads store and dissipate nothing
+    OUT_DISSIPATED_COLUMN = OUT_DISSIPATED
+
+    def __init__(self, loads=()):
+        """``loads``: (name, body id, point in the body frame, world direction) per row."""
+        self.names = [name for name, *_ in loads]
+        self.i_par = np.zeros((len(loads), 2), dtype=np.int64)
+        self.f_par = np.zeros((len(loads), F_PAR_SIZE))
+        for r, (_, body, point, direction) in enumerate(loads):
+            d = np.asarray(direction, dtype=float)
+            self.i_par[r] = (body, CONSTANT)
+            self.f_par[r, POINT:POINT + 3] = point
+            self.f_par[r, DIRECTION:DIRECTION + 3] = d / np.linalg.norm(d)
+        self.state = np.zeros((len(loads), STATE_SIZE))
+        self.next_state = np.zeros_like(self.state)
+        self.out = np.zeros((len(loads), OUT_SIZE))
+
+    def row(self, name: str) -> int:
+        return self.names.index(name)
+
+    def set_force(self, name: str, force: float) -> None:
+        """Constant magnitude F0 [N] of a row."""
+        self.f_par[self.row(name), MAGNITUDE] = force
+
+    def lock(self, name: str, point_world_now, stiffness: float) -> None:
+        """Turn a row into a tether holding its current force at ``point_world_now``."""
+        r = self.row(name)
+        self.i_par[r, MODE] = TETHER
+        self.f_par[r, STIFFNESS] = stiffness
+        self.f_par[r, LOCK:LOCK + 3] = point_world_now
+
+    def work(self) -> float:
+        """Work done on the leg by all rig loads so far [J]."""
+        return float(np.sum(self.state[:, WORK]))
+
+    def commit(self):
+        self.state[:] = self.next_state

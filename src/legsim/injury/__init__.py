@@ -1,0 +1,23 @@
+"""Injury prediction on a finished result: failure criteria, risk functions, their report.
+
+    injuries = evaluate_injuries(result, model.injury)
+    risk = evaluate_risk(result, model.injury)
+    print(injury_table(injuries, risk))
+    summary.update(injury_summary(injuries, risk))
+"""
+
+from legsim.injury.criteria import (Injury, evaluate_injuries, margin_histories,
+                                    revised_tibia_index, tibia_index)
+from legsim.injury.report import injury_summary, injury_table
+from legsim.injury.risk import evaluate_risk
+
+__all__ = [
+    "Injury",
+    "evaluate_injuries",
+    "evaluate_risk",
+    "injury_summary",
+    "injury_table",
+    "margin_histories",
+    "revised_tibia_index",
+    "tibia_index",
+]
