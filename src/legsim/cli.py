@@ -58,6 +58,43 @@ def _model(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from legsim.sweep.design import SweepError
+    from legsim.sweep.runner import run_sweep
+
+    try:
+        report = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler)
+    except SweepError as exc:
+        print(f"legsim: {exc}", file=sys.stderr)
+        return 2
+    print(f"{report.executed} runs ({report.skipped} already done): {report.ok} ok, "
+          f"{report.errors} failed, {report.runs_per_s:.1f} runs/s; wrote {report.results}")
+    return 0
+
+
+def _sensitivity(args) -> int:
+    from legsim.sweep.design import SweepError
+    from legsim.sweep.sensitivity import run_sensitivity
+
+    try:
+        report = run_sensitivity(args.scenario, args.out, method=args.method,
+                                 samples=args.samples, seed=args.seed, workers=args.workers,
+                                 scheduler=args.scheduler, only=args.only, model=args.model)
+    except SweepError as exc:
+        print(f"legsim: {exc}", file=sys.stderr)
+        return 2
+    for note in report.notes:
+        print(f"note: {note}")
+    for output, table in report.rankings.items():
+        print(output)
+        for row in table[:10]:
+            measures = "  ".join(f"{k} {v:.4g}" for k, v in row.items() if k not in
+                                 ("rank", "parameter"))
+            print(f"{row['rank']:>4}  {row['parameter']:<58}{measures}")
+    print(f"{len(report.parameters)} parameters, {report.runs.total} runs; wrote {report.out_dir}")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="legsim", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -71,6 +108,29 @@ def parser() -> argparse.ArgumentParser:
     model = sub.add_parser("model", help="check a model file and count its values by confidence")
     model.add_argument("model", nargs="?", type=Path, help="model TOML file (default: built-in)")
     model.set_defaults(func=_model)
+    sweep = sub.add_parser("sweep", help="run a sweep file (grid, lhs or random design) into "
+                           "DIR/results.csv; a rerun skips finished runs")
+    sweep.add_argument("sweep", type=Path, help="sweep TOML file")
+    sweep.add_argument("--out", type=Path, required=True, help="output folder")
+    sweep.add_argument("--workers", type=int, help="local worker processes (default: all "
+                       "cores; 0: one by one in this process)")
+    sweep.add_argument("--scheduler", help="Dask scheduler tcp://HOST:PORT (instead of the "
+                       "local pool)")
+    sweep.set_defaults(func=_sweep)
+    sens = sub.add_parser("sensitivity", help="rank the model's uncertain tissue parameters "
+                          "(Morris or Sobol, SALib)")
+    sens.add_argument("scenario", help="a built-in scenario name or a TOML file")
+    sens.add_argument("--out", type=Path, required=True, help="output folder")
+    sens.add_argument("--method", choices=["morris", "sobol"], default="morris")
+    sens.add_argument("--samples", type=int, help="Morris trajectories (default 10) or Sobol "
+                      "base samples, a power of 2 (default 64)")
+    sens.add_argument("--seed", type=int, default=1)
+    sens.add_argument("--only", action="append", metavar="PATTERN", help="keep parameters "
+                      "matching this shell pattern, e.g. 'ligaments.*' (repeatable)")
+    sens.add_argument("--model", help="model TOML file (default: the built-in leg)")
+    sens.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    sens.add_argument("--scheduler", help="Dask scheduler tcp://HOST:PORT")
+    sens.set_defaults(func=_sensitivity)
     return p
 
 

@@ -9,8 +9,13 @@ import pytest
 
 from legsim.channels.leg import add_leg_channels
 from legsim.channels.result import Event
-from legsim.injury.criteria import (evaluate_injuries, first_exceedance, margin_histories,
-                                    revised_tibia_index, tibia_index)
+from legsim.injury.criteria import (
+    evaluate_injuries,
+    first_exceedance,
+    margin_histories,
+    revised_tibia_index,
+    tibia_index,
+)
 from tests.injury.conftest import make_result, quantity, section, time_base
 
 #: TI / RTI agree with the unfiltered hand values to this: the CFC 600 filter changes a

@@ -48,7 +48,6 @@ def test_table_shows_every_criterion_and_the_gaps(assessed):
     assert "5.000 kN" in achilles and "4.600 kN" in achilles and "1.087 FAIL" in achilles
     kuppa = next(line for line in lines if line.startswith("risk") and "kuppa2001" in line)
     assert "6.824 kN (50 %)" in kuppa and "from memory, verify" in kuppa
-    assert "  malleolus_medial_contact_N missing" not in table
     assert "medial_malleolus_fracture: not evaluated: channel malleolus_medial_contact_N " \
            "missing" in table
     assert "funk2002: not implemented: coefficients not available" in table

@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
 
 from legsim.injury.criteria import evaluate_injuries
-from legsim.injury.risk import (evaluate_risk, input_at_probability, logistic_risk, probability,
-                                weibull_risk, weibull_scale)
+from legsim.injury.risk import (
+    evaluate_risk,
+    input_at_probability,
+    logistic_risk,
+    probability,
+    weibull_risk,
+    weibull_scale,
+)
 from tests.injury.conftest import make_result, quantity, section, time_base
 
 #: published forces are given to 0.1 kN, so a reproduced point must lie within half of that
@@ -19,7 +26,9 @@ PUBLISHED_ROUNDING_N = 50.0
 def test_logistic_and_weibull_closed_forms():
     assert logistic_risk(2.0, 4.0, 2.0) == 0.5
     assert logistic_risk(0.0, math.log(3.0), 1.0) == pytest.approx(0.25, abs=1e-15)
-    assert logistic_risk(-1e6, 4.572, 0.67e-3) == 0.0      # no overflow far below
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                      # no overflow far below
+        assert 0.0 <= logistic_risk(-1e7, 4.572, 0.67e-3) < 1e-300
     scale = weibull_scale(8070.0, 3.2)
     assert weibull_risk(8070.0, scale, 3.2) == pytest.approx(0.5, abs=1e-15)
     assert weibull_risk(scale, scale, 3.2) == pytest.approx(1 - math.exp(-1), abs=1e-15)

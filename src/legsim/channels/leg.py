@@ -51,8 +51,43 @@ def add_filtered(result: Result, name: str, raw_values, unit: str, description: 
                description + f" (SAE J211 CFC {cfc})")
 
 
+#: contract name -> (raw channels summed, description); filtered ones are compared with test data
+BELT_AND_CONTACT_CHANNELS = {
+    "footplate_force_N": (("contact_heel_normal_N", "contact_mt1_normal_N",
+                           "contact_mt5_normal_N"), True,
+                          "footplate force: normal contact forces of heel, MT1 and MT5 summed"),
+    "achilles_tension_N": (("muscle_soleus_tension_N", "muscle_gastrocnemius_tension_N"), True,
+                           "Achilles tendon tension: soleus + gastrocnemius (one insertion)"),
+    "soleus_tension_N": (("muscle_soleus_tension_N",), True, "soleus tension (belt + Maxwell)"),
+    "soleus_maxwell_N": (("muscle_soleus_maxwell_N",), True, "soleus Maxwell element tension"),
+    "gastrocnemius_tension_N": (("muscle_gastrocnemius_tension_N",), True,
+                                "gastrocnemius tension (belt + Maxwell)"),
+    "heel_contact_N": (("contact_heel_normal_N",), False, "heel pad normal contact force"),
+    "mt1_contact_N": (("contact_mt1_normal_N",), False, "1st metatarsal head normal force"),
+    "mt5_contact_N": (("contact_mt5_normal_N",), False, "5th metatarsal head normal force"),
+    "calcaneus_compression_N": (("contact_heel_normal_N",), False,
+                                "compressive load between heel pad and calcaneus"),
+    "malleolus_medial_contact_N": (("contact_medial_malleolus_normal_N",), False,
+                                   "talus-medial malleolus contact force"),
+    "malleolus_lateral_contact_N": (("contact_lateral_malleolus_normal_N",), False,
+                                    "talus-lateral malleolus contact force"),
+}
+LIGAMENTS = ("atfl", "ptfl", "cfl", "aitfl", "pitfl", "attl", "tcl", "pttl")
+
+
 def add_leg_channels(result: Result) -> None:
     """Add every contract channel whose raw source the model has."""
+    for name, (raws, filtered, description) in BELT_AND_CONTACT_CHANNELS.items():
+        if all(raw in result for raw in raws):
+            total = sum(result[raw] for raw in raws)
+            if filtered:
+                add_filtered(result, name, total, "N", description)
+            else:
+                result.add(name, "N", total, description)
+    for lig in LIGAMENTS:
+        if f"ligament_{lig}_tension_N" in result:
+            result.add(f"ligament_{lig}_N", "N", result[f"ligament_{lig}_tension_N"],
+                       f"{lig.upper()} tension (belt + Maxwell)")
     for name, (raw, factor, unit, description) in LOAD_CELL_CHANNELS.items():
         if raw in result:
             add_filtered(result, name, factor * result[raw], unit, description)

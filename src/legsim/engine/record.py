@@ -16,7 +16,10 @@ import numpy as np
 
 from legsim.channels.result import Result
 from legsim.engine.step import Engine
+from legsim.forces import belt as blt
+from legsim.forces import contact_plane as cpl
 from legsim.forces import restraint as rst
+from legsim.forces import rig_loads as rig
 
 
 def raw_result(engine: Engine, scenario: str, output_rate_hz: float) -> Result:
@@ -47,6 +50,7 @@ def raw_result(engine: Engine, scenario: str, output_rate_hz: float) -> Result:
                    "restraint force (elastic + damping), positive when it resists positive motion")
         if "cardan" in name:
             result.add(f"{name}_rad", "rad", out[:, row, rst.OUT_Q], "Cardan angle X-Y'-Z''")
+    _add_element_channels(engine, result)
     energy = engine.stacked("energy")
     result.add("kinetic_energy_J", "J", energy[:, 1], "kinetic energy of every body")
     result.add("gravity_potential_energy_J", "J", energy[:, 0], "gravity potential energy")
@@ -61,3 +65,47 @@ def raw_result(engine: Engine, scenario: str, output_rate_hz: float) -> Result:
                "energy dissipated so far by all elements (damping, hysteresis, friction)")
     result.solver.update(time_step_s=engine.dt, steps=engine.steps, wall_s=engine.wall_s)
     return result
+
+
+def _add_element_channels(engine: Engine, result: Result) -> None:
+    """Belt, contact and rig-load outputs as raw channels."""
+    forces = engine.forces
+    if forces.belts.names:
+        out = engine.stacked("belt")
+        for row, name in enumerate(forces.belts.names):
+            result.add(f"{name}_tension_N", "N", out[:, row, blt.OUT_TENSION],
+                       "belt + Maxwell tension, >= 0")
+            result.add(f"{name}_belt_N", "N", out[:, row, blt.OUT_BELT], "belt (law) part")
+            result.add(f"{name}_maxwell_N", "N", out[:, row, blt.OUT_MAXWELL], "Maxwell part")
+            result.add(f"{name}_elongation_m", "m", out[:, row, blt.OUT_ELONGATION],
+                       "length minus slack length (< 0: slack)")
+    for family, table in (("plane_contact", forces.plane_contacts),
+                          ("ellipsoid_contact", forces.ellipsoid_contacts)):
+        if not table.names:
+            continue
+        out = engine.stacked(family)
+        for row, name in enumerate(table.names):
+            result.add(f"contact_{name}_normal_N", "N", out[:, row, cpl.OUT_NORMAL],
+                       "normal contact force, >= 0")
+            result.add(f"contact_{name}_friction_N", "N", out[:, row, cpl.OUT_FRICTION],
+                       "friction force magnitude")
+            result.add(f"contact_{name}_penetration_m", "m", out[:, row, cpl.OUT_PENETRATION],
+                       "penetration (< 0: gap)")
+            if family == "plane_contact":
+                for i, axis in enumerate("xyz"):
+                    result.add(f"contact_{name}_plate_load_{axis}_N", "N",
+                               out[:, row, cpl.OUT_PLATE + i],
+                               f"load of the foot on the footplate, world {axis}")
+    if forces.plane_contacts.names:
+        plate = engine.stacked("plate")
+        for i, axis in enumerate("xyz"):
+            result.add(f"footplate_position_{axis}_m", "m", plate[:, i],
+                       f"a point of the footplate, world {axis}")
+            result.add(f"footplate_velocity_{axis}_m_s", "m/s", plate[:, 6 + i],
+                       f"footplate velocity, world {axis}")
+    if forces.rig.names:
+        out = engine.stacked("rig")
+        for row, name in enumerate(forces.rig.names):
+            result.add(f"rig_{name}_N", "N", out[:, row, rig.OUT_FORCE], "rig load magnitude")
+            result.add(f"rig_{name}_work_J", "J", out[:, row, rig.OUT_WORK],
+                       "work done on the leg by this rig load so far")

@@ -33,12 +33,12 @@ class SimulationError(RuntimeError):
 class Engine:
     """A built model, its MuJoCo data and force system, stepped together."""
 
-    def __init__(self, built: BuiltModel, forces: ForceSystem | None = None):
+    def __init__(self, built: BuiltModel, forces: ForceSystem | None = None, rig_loads=()):
         self.built = built
         self.mj = built.mj
         self.mj.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
         self.data = mujoco.MjData(self.mj)
-        self.forces = ForceSystem(built) if forces is None else forces
+        self.forces = ForceSystem(built, rig_loads) if forces is None else forces
         self.dt = float(self.mj.opt.timestep)
         self.steps = 0
         self.wall_s = 0.0
@@ -66,7 +66,9 @@ class Engine:
     def unlock(self, *mj_names: str):
         """Release locked coordinates."""
         for name in mj_names:
-            self.data.eq_active[self.built.dofs[name].lock] = 0
+            dof = self.built.dofs[name]
+            self.data.eq_active[dof.lock] = 0
+            self.forces.restraints.release(name, float(self.data.qpos[dof.qpos]))
 
     def forward(self):
         """Recompute derived quantities (positions, sensors) of the current state."""
@@ -139,6 +141,7 @@ class Engine:
                 "eq_active": d.eq_active.copy()}
         for family, table in self.forces.families():
             snap[family] = table.out.copy()
+        snap["plate"] = self.forces.plane_contacts.plate.copy()
         return snap
 
     def stacked(self, key: str) -> np.ndarray:

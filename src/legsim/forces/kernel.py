@@ -111,6 +111,16 @@ class ForceSystem:
             self.bind(data)
         return evaluate_forces(data.time, dt, with_energy, *self._args)
 
+    def relax_maxwell(self, data, dt: float) -> None:
+        """Start every Maxwell element relaxed at the current pose (a leg long at rest): its
+        damper takes up the belt's present elongation beyond slack."""
+        from legsim.forces import belt as blt
+
+        self.evaluate(data, dt, with_energy=False)
+        elongation = np.maximum(self.belts.out[:, blt.OUT_ELONGATION], 0.0)
+        self.belts.state[:, blt.E_D] = elongation
+        self.belts.next_state[:, blt.E_D] = elongation
+
     def commit(self):
         """Accept the trial states of every family."""
         for _, table in self.families():

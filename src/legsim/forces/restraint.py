@@ -203,7 +203,7 @@ class RestraintTable:
     OUT_DISSIPATED_COLUMN = OUT_DISSIPATED
 
     def __init__(self, built, pool):
-        rows_i, rows_f, self.names = [], [], []
+        rows_i, rows_f, self.names, release = [], [], [], []
         for name, joint in built.model.joints.items():
             for dof_name, r in joint.restraints.items():
                 linear = joint.kind.is_linear(dof_name)
@@ -221,10 +221,12 @@ class RestraintTable:
                                0.0 if r.unloading_slope is None else r.unloading_slope.si,
                                0.0 if r.elastic_limit is None else r.elastic_limit.si))
                 self.names.append(f"{name}_{dof_name}")
+                release.append(r.neutral_at_release)
         # a ball joint's rows must be consecutive and in component order
         order = sorted(range(len(rows_i)), key=lambda k: (rows_i[k][0], rows_i[k][1],
                                                           rows_i[k][4]))
         self.names = [self.names[k] for k in order]
+        self.neutral_at_release = [release[k] for k in order]
         self.i_par = np.array([rows_i[k][:4] for k in order], dtype=np.int64).reshape(-1, 4)
         self.f_par = np.array([rows_f[k] for k in order], dtype=float).reshape(-1, 4)
         self._check_balls(rows_i, order)
@@ -241,6 +243,13 @@ class RestraintTable:
         for comps in counts.values():
             if comps != [0, 1, 2]:
                 raise ValueError("a Cardan restraint needs cardan_1, cardan_2 and cardan_3")
+
+    def release(self, mj_name: str, value: float) -> None:
+        """A joint coordinate was unlocked at ``value``: restraints that hold it where it was
+        released (``neutral_at_release``) take it as their neutral."""
+        for row, name in enumerate(self.names):
+            if name == mj_name and self.neutral_at_release[row]:
+                self.f_par[row, NEUTRAL] = value
 
     def commit(self):
         """Accept the trial state of the step just taken."""

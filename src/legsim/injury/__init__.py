@@ -6,8 +6,13 @@
     summary.update(injury_summary(injuries, risk))
 """
 
-from legsim.injury.criteria import (Injury, evaluate_injuries, margin_histories,
-                                    revised_tibia_index, tibia_index)
+from legsim.injury.criteria import (
+                                    Injury,
+                                    evaluate_injuries,
+                                    margin_histories,
+                                    revised_tibia_index,
+                                    tibia_index,
+)
 from legsim.injury.report import injury_summary, injury_table
 from legsim.injury.risk import evaluate_risk
 

@@ -22,8 +22,16 @@ from legsim.channels.filters import cfc_filter
 from legsim.channels.result import Result
 from legsim.model.injury import Criterion, CriterionKind, InjurySection, weakest_confidence
 
-__all__ = ["Injury", "MissingChannel", "tibia_index", "revised_tibia_index", "criterion_history",
-           "first_exceedance", "evaluate_injuries", "margin_histories"]
+__all__ = [
+    "Injury",
+    "MissingChannel",
+    "criterion_history",
+    "evaluate_injuries",
+    "first_exceedance",
+    "margin_histories",
+    "revised_tibia_index",
+    "tibia_index",
+]
 
 #: Hybrid III 50th male critical values of the Tibia Index: Fc [N], Mc [N m] (Mertz 1993;
 #: conventions.md 3.1, read in the Oasys manual and pyisomme)
@@ -175,10 +183,10 @@ def _evaluate(result: Result, name: str, criterion: Criterion) -> Injury:
     unit = {"force": "N", "moment": "N m", "dimensionless": "1"}[
         criterion.kind.threshold_dimension]
     confidence = weakest_confidence(criterion.quantities())
-    common = dict(structure=criterion.structure, criterion=name, kind=criterion.kind.value,
-                  reads=reads(criterion), threshold=threshold, unit=unit,
-                  source=criterion.threshold.source,
-                  confidence=None if confidence is None else confidence.value)
+    common = {"structure": criterion.structure, "criterion": name,
+              "kind": criterion.kind.value, "reads": reads(criterion), "threshold": threshold,
+              "unit": unit, "source": criterion.threshold.source,
+              "confidence": None if confidence is None else confidence.value}
     try:
         y = criterion_history(result, criterion)
     except MissingChannel as missing:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from legsim.injury.criteria import Injury
 
-__all__ = ["injury_table", "summary_injuries", "summary_risk", "injury_summary"]
+__all__ = ["injury_summary", "injury_table", "summary_injuries", "summary_risk"]
 
 _HEADER = ("structure", "criterion", "peak", "threshold", "margin", "t exceed", "t peak",
            "probability", "confidence")

@@ -20,8 +20,14 @@ import numpy as np
 from legsim.channels.result import Result
 from legsim.model.injury import InjurySection, RiskFunction, RiskKind, weakest_confidence
 
-__all__ = ["logistic_risk", "weibull_risk", "weibull_scale", "probability",
-           "input_at_probability", "evaluate_risk"]
+__all__ = [
+    "evaluate_risk",
+    "input_at_probability",
+    "logistic_risk",
+    "probability",
+    "weibull_risk",
+    "weibull_scale",
+]
 
 
 def logistic_risk(x, intercept, slope):

@@ -41,11 +41,10 @@ from __future__ import annotations
 import re
 from enum import Enum
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, \
-    model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from legsim.model import units
-from legsim.model.quantity import Confidence, Quantity, _check
+from legsim.model.quantity import Confidence, Q, Quantity, _check
 
 _FROZEN = ConfigDict(extra="forbid", frozen=True)
 _NAME = r"^[a-z][a-z0-9_]*$"
@@ -128,9 +127,9 @@ def _check_channel(channel: str, kind: CriterionKind | None) -> str:
                      f"(use one of {', '.join(sorted(choices))})")
 
 
-def _checked(q: Quantity, dimension: str, positive: bool = True) -> Quantity:
-    """Unit and sign check of a quantity whose dimension is known only at validation time."""
-    return _check(dimension, None, positive, False)(q)
+def _checked(q: Quantity, dimension: str) -> Quantity:
+    """Unit and > 0 check of a quantity whose dimension is known only at validation time."""
+    return _check(dimension, None, True, False)(q)
 
 
 class Criterion(BaseModel):
@@ -144,20 +143,22 @@ class Criterion(BaseModel):
     channel: str | None = None
     load_cell: str | None = None
     cfc: int = 600
-    critical_force: Quantity | None = None
-    critical_moment: Quantity | None = None
+    critical_force: Q("force", positive=True) | None = None
+    critical_moment: Q("moment", positive=True) | None = None
     threshold: Quantity
     rupture_elements: list[str] = []
 
     @field_validator("channel")
     @classmethod
     def _known_channel(cls, channel, info: ValidationInfo):
+        if channel is None:
+            return None
         return _check_channel(channel, info.data.get("kind"))
 
     @field_validator("load_cell")
     @classmethod
     def _known_cell(cls, cell):
-        if cell not in LOAD_CELLS:
+        if cell is not None and cell not in LOAD_CELLS:
             raise ValueError(f"unknown load cell {cell!r} (use one of "
                              f"{', '.join(sorted(LOAD_CELLS))})")
         return cell
@@ -168,16 +169,6 @@ class Criterion(BaseModel):
         if cfc not in CFC_CLASSES:
             raise ValueError(f"cfc must be one of {', '.join(map(str, CFC_CLASSES))}")
         return cfc
-
-    @field_validator("critical_force")
-    @classmethod
-    def _force(cls, q):
-        return _checked(q, "force")
-
-    @field_validator("critical_moment")
-    @classmethod
-    def _moment(cls, q):
-        return _checked(q, "moment")
 
     @field_validator("threshold")
     @classmethod
@@ -213,25 +204,22 @@ class RiskFunction(BaseModel):
     injury: str = Field(min_length=3, description="what the probability is the probability of")
     kind: RiskKind
     channel: str
-    intercept: Quantity | None = None
+    intercept: Q("dimensionless") | None = None
     slope: Quantity | None = None
-    median: Quantity | None = None
-    scale: Quantity | None = None
-    shape: Quantity | None = None
+    median: Q("force", positive=True) | None = None
+    scale: Q("force", positive=True) | None = None
+    shape: Q("dimensionless", positive=True) | None = None
 
     @field_validator("channel")
     @classmethod
     def _known_channel(cls, channel):
         return _check_channel(channel, None)
 
-    @field_validator("intercept")
-    @classmethod
-    def _intercept(cls, q):
-        return _checked(q, "dimensionless", positive=False)
-
     @field_validator("slope")
     @classmethod
     def _slope(cls, q):
+        if q is None:
+            return None
         unit = units.normalise(q.unit)
         if not unit.startswith("1/"):
             raise ValueError(f"unit {q.unit!r} is not an inverse force unit (use '1/N', '1/kN')")
@@ -240,16 +228,6 @@ class RiskFunction(BaseModel):
             raise ValueError("value must be a single number > 0 (risk rises with the load)")
         q._si = q.value / factor
         return q
-
-    @field_validator("median", "scale")
-    @classmethod
-    def _force(cls, q):
-        return _checked(q, "force")
-
-    @field_validator("shape")
-    @classmethod
-    def _shape(cls, q):
-        return _checked(q, "dimensionless")
 
     @model_validator(mode="after")
     def _coefficients_of_kind(self):
@@ -305,7 +283,7 @@ class InjurySection(BaseModel):
                     raise ValueError(f"{table}.{name}: names are lower_case_with_underscores")
         both = set(self.risk) & set(self.not_implemented)
         if both:
-            raise ValueError(f"not_implemented.{sorted(both)[0]}: also a risk function")
+            raise ValueError(f"not_implemented.{min(both)}: also a risk function")
         return self
 
 

@@ -92,6 +92,9 @@ class Restraint(BaseModel):
     damping: Q("rotational_damping", nonnegative=True) | Q(
         "linear_damping", nonnegative=True) | None = None
     neutral: Q("angle") | Q("length") | None = None
+    neutral_at_release: bool = Field(
+        False, description="the neutral is the coordinate's value when the joint is unlocked "
+        "(a rig fixture that holds the leg where the positioning phase left it)")
     unloading_slope: Q("rotational_stiffness", positive=True) | Q(
         "linear_stiffness", positive=True) | None = None
     elastic_limit: Q("angle", nonnegative=True) | Q("length", nonnegative=True) | None = None
@@ -181,6 +184,25 @@ class Joint(BaseModel):
         return v / np.linalg.norm(v)
 
 
+class RigPoint(BaseModel):
+    """A point on a body (M, neutral pose) where the rig acts."""
+
+    model_config = _FROZEN
+    body: str
+    point: Q("length", 3)
+
+
+class Rig(BaseModel):
+    """The test rig around the leg: the preload harness and the bracing pull (paper, Model
+    environment). Their magnitudes are scenario values; their attachment and the stiffness of the
+    harness once its mass is locked are the rig's, one rig for every scenario."""
+
+    model_config = _FROZEN
+    harness: RigPoint
+    harness_locked_stiffness: Q("linear_stiffness", positive=True)
+    bracing: RigPoint
+
+
 class Meta(BaseModel):
     """What the model is, and which frame its numbers are in."""
 
@@ -219,6 +241,7 @@ class Model(BaseModel):
     ellipsoid_contacts: dict[str, EllipsoidContact] = {}
     _contacts = model_validator(mode="after")(check_contacts)
     injury: InjurySection | None = None
+    rig: Rig | None = None
 
     @model_validator(mode="after")
     def _tree(self):
@@ -248,6 +271,11 @@ class Model(BaseModel):
                     raise ValueError(f"joints form a loop through {' -> '.join(path)}")
                 path.append(b)
                 b = parent_of[b]
+        if self.rig is not None:
+            for name in ("harness", "bracing"):
+                if getattr(self.rig, name).body not in self.bodies:
+                    raise ValueError(f"rig.{name}.body: no body "
+                                     f"{getattr(self.rig, name).body!r} in [bodies]")
         roots = [j.child for j in self.joints.values() if j.parent == "ground"]
         if roots != [self.root]:
             raise ValueError(f"exactly the root body {self.root!r} must be jointed to ground "

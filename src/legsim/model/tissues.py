@@ -139,8 +139,8 @@ def check_tissues(model):
     """
     for group in ("ligaments", "muscles"):
         for name, belt in getattr(model, group).items():
-            ends = {"origin": belt.origin, "insertion": belt.insertion}
-            ends.update({f"via.{j}": a for j, a in enumerate(belt.via)})
+            ends = {"origin": belt.origin, **{f"via.{j}": a for j, a in enumerate(belt.via)},
+                    "insertion": belt.insertion}
             for key, attachment in ends.items():
                 if attachment.body not in model.bodies:
                     raise ValueError(f"{group}.{name}.{key}.body: no body {attachment.body!r} "

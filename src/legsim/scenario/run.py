@@ -1,25 +1,45 @@
-"""Running a scenario: build the leg, place it in the rig, step, and collect the channels.
+"""Running a scenario: build the leg, place it in the rig, position it, impact, collect channels.
 
 Rig frame (validation.md): X forward, Z up, gravity -Z. The leg is placed with its tibia along
 +X (knee behind, foot ahead, toes up), the posture of the UVA toepan rig whose plate travels
-along the tibia; the knee flexion of the scenario sets the femur's angle, and the hip angle
-follows as -(90 deg + knee flexion).
+along the tibia; the scenario's knee flexion sets the femur's angle, the hip angle follows as
+-(90 deg + knee flexion), and the footplate faces the sole, pitched (``rotation_y_deg``, about the
+leg's Y) and rolled (``rotation_x_deg``, about the foot's long axis) in the leg frame.
+
+Phases (the paper's model environment), with the scenario's ``[positioning]`` times:
+
+1. ``start_s`` (-0.7 s): the leg hangs with hip and knee locked; the footplate, a few mm from the
+   sole, is pulled toward the foot along -X with a constant acceleration;
+2. heel and ball in contact: the plate stops, hip and knee are unlocked, the harness mass is
+   released: the harness force rises to ``harness_N`` along the tibia toward the foot (half-cosine
+   over ``harness_ramp_ms``), as does the bracing pull down on the knee;
+3. ``harness_lock_s`` (-0.01 s): the mass is locked: the harness becomes a strap of fixed length
+   (tension only, ``rig.harness_locked_stiffness``);
+4. t = 0: the plate translates in -X by the intrusion pulse.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from legsim.channels.leg import add_leg_channels
 from legsim.channels.result import Event, Result
 from legsim.engine.build import build
 from legsim.engine.record import raw_result
 from legsim.engine.step import Engine
+from legsim.forces.contact_ellipsoid import add_contact_geoms
 from legsim.model.loader import model_from_dict
 from legsim.model.schema import Model
-from legsim.scenario.schema import Scenario
+from legsim.scenario.energy import energy_balance
+from legsim.scenario.schema import Scenario, ScenarioError
 
 GRAVITY = (0.0, 0.0, -9.81)
+#: normal force above which a plantar contact counts as established [N]
+CONTACT_FORCE_N = 5.0
+TRAVEL = np.array([-1.0, 0.0, 0.0])  # the footplate moves in -X of the rig
+HIP_KNEE = ("hip_rotation", "hip_slide", "knee_rotation", "knee_slide")
 
 
 def apply_overrides(model: Model, scenario: Scenario) -> Model:
@@ -31,13 +51,139 @@ def apply_overrides(model: Model, scenario: Scenario) -> Model:
                            overrides=dict(scenario.model_overrides))
 
 
+def _rig_loads(built):
+    """(name, body, point in body frame, direction) of the harness and bracing pulls."""
+    rig = built.model.rig
+    if rig is None:
+        return ()
+    loads = []
+    for name, where in (("harness", rig.harness), ("bracing", rig.bracing)):
+        point = built.body_point(where.body, where.point.si)
+        loads.append((name, built.body_ids[where.body], point, (1.0, 0.0, 0.0)))
+    return loads
+
+
 def place_leg(engine: Engine, scenario: Scenario) -> None:
     """Set the initial posture: knee and ankle from the scenario, tibia along the rig's +X."""
     knee = scenario.knee_flexion_rad
     engine.set_coordinate("knee", "rotation", knee)
     engine.set_coordinate("hip", "rotation", -math.pi / 2 - knee)
     engine.set_coordinate("ankle", "rotation", scenario.ankle_rotation_rad)
+    for name, dof in engine.built.dofs.items():  # rig fixtures hold the starting posture
+        engine.forces.restraints.release(name, float(engine.data.qpos[dof.qpos]))
     engine.forward()
+    engine.forces.relax_maxwell(engine.data, engine.dt)
+    if engine.forces.rig.names:  # harness toward the foot along the tibia; bracing down
+        tibia = engine.data.xmat[engine.built.body_ids["tibia_upper"]].reshape(3, 3)
+        rig = engine.forces.rig
+        rig.f_par[rig.row("harness"), 3:6] = -tibia[:, 2]
+        rig.f_par[rig.row("bracing"), 3:6] = (0.0, 0.0, -1.0)
+
+
+def plate_normal(engine: Engine, scenario: Scenario) -> np.ndarray:
+    """World normal of the footplate (toward the foot) from its pitch and roll in the leg frame."""
+    fp = scenario.footplate
+    ay, ax = math.radians(fp.rotation_y_deg), math.radians(fp.rotation_x_deg)
+    roll = np.array([0.0, -math.sin(ax), math.cos(ax)])          # Rx(ax) applied to +Z_M
+    n_leg = np.array([math.sin(ay) * roll[2], roll[1], math.cos(ay) * roll[2]])  # then Ry(ay)
+    tibia = engine.data.xmat[engine.built.body_ids["tibia_upper"]].reshape(3, 3)
+    return tibia @ n_leg
+
+
+def _plantar_penetrations(engine: Engine, normal: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """Penetration of each plantar ellipsoid into the plane (point, normal) [m]."""
+    m, d = engine.mj, engine.data
+    out = []
+    for name in engine.forces.plane_contacts.names:
+        ellipsoid = engine.built.model.plane_contacts[name].ellipsoid
+        g = m.geom(f"contact_{ellipsoid}").id
+        rot = d.geom_xmat[g].reshape(3, 3)
+        h = np.linalg.norm(m.geom_size[g] * (rot.T @ normal))
+        out.append(h - normal @ (d.geom_xpos[g] - point))
+    return np.array(out)
+
+
+class _Plate:
+    """The footplate's motion: approach, hold, pulse (positions along TRAVEL)."""
+
+    def __init__(self, engine, scenario, normal):
+        self.engine, self.normal = engine, normal
+        self.table = engine.forces.plane_contacts
+        gap = scenario.positioning.approach_gap_mm * 1e-3
+        deepest = float(np.max(_plantar_penetrations(engine, normal, np.zeros(3))))
+        self.origin = -(gap + deepest) * normal  # plate point with the nearest pad `gap` away
+        self.accel = scenario.positioning.approach_acceleration_m_s2
+        self.t_start = scenario.positioning.start_s
+        self.hold_at = None  # displacement where the approach stopped
+        self.pulse = scenario.footplate.pulse.build()
+
+    def __call__(self, engine):
+        t = engine.data.time
+        if t >= 0.0 and self.hold_at is not None:
+            u, v = self.pulse(t)
+            u, v = float(u) + self.hold_at, float(v)
+        elif self.hold_at is not None:
+            u, v = self.hold_at, 0.0
+        else:
+            tau = t - self.t_start
+            u, v = 0.5 * self.accel * tau * tau, self.accel * tau
+        self.table.set_plate(self.origin + u * TRAVEL, self.normal, v * TRAVEL)
+        self.displacement = u
+
+    def stop(self):
+        self.hold_at = self.displacement
+
+
+def _ramp(fraction: float) -> float:
+    f = min(max(fraction, 0.0), 1.0)
+    return 0.5 * (1.0 - math.cos(math.pi * f))
+
+
+def _position(engine: Engine, scenario: Scenario, plate: _Plate, record_every: int,
+              events: list) -> None:
+    """The positioning phase, from ``start_s`` to t = 0."""
+    pos, pre = scenario.positioning, scenario.preload
+    d, forces = engine.data, engine.forces
+    rows = [forces.plane_contacts.names.index(n) for n in ("heel", "mt1", "mt5")]
+    engine.lock(*HIP_KNEE)
+    events.append(Event(d.time, "positioning start: hip and knee locked, footplate approaching"))
+    state = {"contact": None}
+
+    def in_contact(_):
+        normal = forces.plane_contacts.out[rows, 0]
+        return normal[0] > CONTACT_FORCE_N and max(normal[1], normal[2]) > CONTACT_FORCE_N
+
+    stopped = engine.advance(pos.harness_lock_s - pos.start_s - pos.harness_ramp_ms * 1e-3,
+                             record_every, stop=in_contact)
+    if not stopped:
+        raise ScenarioError(
+            f"{scenario.name}: the footplate did not reach both heel and ball before "
+            f"t = {pos.harness_lock_s - pos.harness_ramp_ms * 1e-3:.3f} s; increase "
+            "positioning.approach_acceleration_m_s2 or check footplate.rotation_y_deg")
+    plate.stop()
+    t_contact = state["contact"] = d.time
+    events.append(Event(t_contact, "heel and ball contact: footplate stopped"))
+    engine.unlock(*HIP_KNEE)
+    events.append(Event(t_contact, "hip and knee unlocked; harness mass released"))
+    ramp = pos.harness_ramp_ms * 1e-3
+    rig = forces.rig
+
+    def load_rig(eng):
+        plate(eng)
+        s = _ramp((eng.data.time - t_contact) / ramp)
+        rig.f_par[rig.row("harness"), 6] = s * pre.harness_N
+        rig.f_par[rig.row("bracing"), 6] = s * pre.bracing_N
+
+    engine.on_step = load_rig
+    engine.advance(pos.harness_lock_s - d.time, record_every)
+    harness_point = engine.forces.rig.f_par[rig.row("harness"), 0:3]
+    b = rig.i_par[rig.row("harness"), 0]
+    world = d.xpos[b] + d.xmat[b].reshape(3, 3) @ harness_point
+    rig.f_par[rig.row("harness"), 6] = pre.harness_N
+    rig.lock("harness", world, engine.built.model.rig.harness_locked_stiffness.si)
+    events.append(Event(d.time, "harness mass locked"))
+    engine.on_step = plate
+    engine.advance(-d.time, record_every)
 
 
 def simulate(model: Model, scenario: Scenario) -> Result:
@@ -47,13 +193,33 @@ def simulate(model: Model, scenario: Scenario) -> Result:
     ------
     SimulationError
         When the run goes unstable; the message names the element and the time.
+    ScenarioError
+        When the scenario cannot be carried out on this model (e.g. the plate never reaches
+        the foot).
     """
     model = apply_overrides(model, scenario)
-    engine = Engine(build(model, time_step=scenario.solver.time_step_s, gravity=GRAVITY))
+    built = build(model, time_step=scenario.solver.time_step_s, gravity=GRAVITY,
+                  decorate=add_contact_geoms(model))
+    engine = Engine(built, rig_loads=_rig_loads(built))
     place_leg(engine, scenario)
-    engine.advance(scenario.duration_ms * 1e-3, record_every=scenario.steps_per_sample)
+    record_every = scenario.steps_per_sample
+    events: list[Event] = []
+    if scenario.footplate is not None:
+        if model.rig is None or not engine.forces.plane_contacts.names:
+            raise ScenarioError(f"{scenario.name}: a footplate needs a model with plantar "
+                                "contacts and a [rig] section")
+        plate = _Plate(engine, scenario, plate_normal(engine, scenario))
+        engine.data.time = scenario.positioning.start_s
+        engine.on_step = plate
+        _position(engine, scenario, plate, record_every, events)
+        events.append(Event(engine.data.time, "intrusion start"))
+    engine.advance(scenario.duration_ms * 1e-3, record_every)
     result = raw_result(engine, scenario.name, scenario.output_rate_hz)
     add_leg_channels(result)
-    result.events.append(Event(0.0, "simulation start"))
-    result.events.append(Event(float(result.time_s[-1]), "simulation end"))
+    for row, name in enumerate(engine.forces.belts.names):
+        out = engine.forces.belts.out[row]
+        if out[10] != 0.0:  # OUT_RUPTURED
+            events.append(Event(float(out[11]), "rupture", name, float(out[12])))
+    result.events.extend(sorted(events, key=lambda e: e.time_s))
+    result.solver["energy_error"] = energy_balance(result)["energy_error"]
     return result

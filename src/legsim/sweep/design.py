@@ -33,13 +33,14 @@ import typing
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from collections.abc import Iterator, Sequence
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 from scipy.stats import qmc
 
-from legsim.model.loader import ModelError, builtin_model_path, describe, load_model, read_toml
+from legsim.model.loader import ModelError, builtin_model_path, load_model, read_toml
 from legsim.scenario import builtin
 from legsim.scenario.schema import Scenario, ScenarioError, scenario_from_dict
 
@@ -260,12 +261,18 @@ def make_plan(base: str, parameters: Sequence[str], rows, model: str | None = No
         scenario_file = builtin.resolve(_locate(base, folder))
         scenario = read_toml(scenario_file, error=ScenarioError)
         scenario_from_dict(scenario, label=scenario_file.name)
+    except ScenarioError as exc:
+        raise SweepError(f"{label}: base: {exc}") from None
+    try:
         model_file = builtin_model_path() if model is None else _locate(model, folder)
         load_model(model_file)
         model_data = read_toml(model_file)
+    except ModelError as exc:
+        raise SweepError(f"{label}: model: {exc}") from None
+    try:
         for path in parameters:
             _check_path(path, model_data)
-    except (ScenarioError, ModelError, ValueError) as exc:
+    except ValueError as exc:
         raise SweepError(f"{label}: {exc}") from None
     digest = hashlib.sha1(json.dumps(scenario, sort_keys=True, default=str).encode())
     digest.update(model_file.read_bytes())
@@ -286,6 +293,27 @@ def design_rows(spec: SweepFile):
     return np.random.default_rng(spec.seed).uniform(low, high, size=(spec.samples, len(specs)))
 
 
+def _explain(error: ValidationError) -> str:
+    """The first problem of a sweep file as 'key: message'; a parameter path is quoted."""
+    errors = error.errors()
+    # a range given where a list may stand (or the reverse) fails both union branches: report
+    # the branch that matches the given type
+    useful = [e for e in errors if e["type"] not in {"list_type", "model_type"}] or errors
+    first = next((e for e in useful if e["type"] == "extra_forbidden"), useful[0])
+    loc = [str(p) for p in first["loc"] if not (isinstance(p, str) and (
+        "[" in p or p == "Range" or p.startswith("function-")))]
+    if loc[:1] == ["parameters"] and len(loc) > 1:
+        loc[1] = f'"{loc[1]}"'
+    msg = first["msg"].removeprefix("Value error, ")
+    if first["type"] == "extra_forbidden":
+        msg = "unknown key (keys: base, model, design, samples, seed, parameters; a range " \
+              "takes min and max)"
+    elif first["type"] == "missing":
+        msg = "required key is missing"
+    where = ".".join(loc)
+    return f"{where}: {msg}" if where else msg
+
+
 def load_sweep(path: str | Path) -> Plan:
     """Read and check a sweep file; the base and model paths are relative to its folder.
 
@@ -301,6 +329,6 @@ def load_sweep(path: str | Path) -> Plan:
     try:
         spec = SweepFile.model_validate(data)
     except ValidationError as exc:
-        raise SweepError(f"{path.name}: {describe(exc)}") from None
+        raise SweepError(f"{path.name}: {_explain(exc)}") from None
     return make_plan(spec.base, list(spec.parameters), design_rows(spec), model=spec.model,
                      folder=path.parent, label=path.name)
