@@ -15,22 +15,101 @@ from legsim.model.quantity import Confidence
 from legsim.scenario import builtin
 
 
+class Progress:
+    """A one-line progress bar on stderr over simulated time."""
+
+    def __init__(self, label: str, start_s: float, end_s: float, width: int = 30):
+        self.label, self.start, self.end, self.width = label, start_s, end_s, width
+        self.shown = -1
+
+    def __call__(self, t: float):
+        filled = int(self.width * min(max((t - self.start) / (self.end - self.start), 0), 1))
+        if filled != self.shown and sys.stderr.isatty():
+            self.shown = filled
+            bar = "#" * filled + "." * (self.width - filled)
+            print(f"\r{self.label} [{bar}] t = {1e3 * t:7.1f} ms", end="", file=sys.stderr,
+                  flush=True)
+
+    def done(self):
+        if sys.stderr.isatty():
+            print(file=sys.stderr)
+
+
+def _simulate(model, scenario):
+    start = scenario.positioning.start_s if scenario.footplate is not None else 0.0
+    bar = Progress(scenario.name, start, scenario.duration_ms * 1e-3)
+    result = legsim.simulate(model, scenario, progress=bar)
+    bar.done()
+    injuries, risk = [], {}
+    if model.injury is not None:
+        from legsim.injury import evaluate_injuries, evaluate_risk
+
+        injuries = evaluate_injuries(result, model.injury)
+        risk = evaluate_risk(result, model.injury)
+    return result, injuries, risk
+
+
 def _run(args) -> int:
     model = legsim.load_model(args.model)
     scenario = builtin.load(args.scenario)
-    result = legsim.simulate(model, scenario)
+    result, injuries, risk = _simulate(model, scenario)
     from legsim.io.results import write_outputs
 
-    out = write_outputs(result, args.out or Path("out") / scenario.name)
+    report = None
+    if model.injury is not None:
+        from legsim.injury import injury_summary, injury_table
+
+        report = injury_summary(injuries, risk)
+
+    def figures(folder):
+        from legsim.plots.figures import run_overview
+
+        run_overview(result, folder)
+
+    out = write_outputs(result, args.out or Path("out") / scenario.name, extra=figures,
+                        injury_report=report)
     rows = [("channel", "peak", "time (ms)")]
-    for name in ("tibia_compression_N", "fibula_compression_N", "ankle_dorsiflexion_deg"):
+    for name in ("footplate_force_N", "tibia_compression_N", "fibula_compression_N",
+                 "achilles_tension_N", "ankle_dorsiflexion_deg"):
         if name in result:
-            i = int(result[name].argmax())
-            rows.append((name, f"{result[name][i]:.1f}", f"{1e3 * result.time_s[i]:.2f}"))
+            keep = result.time_s >= 0.0
+            values = result[name][keep]
+            i = int(values.argmax())
+            rows.append((name, f"{values[i]:.1f}", f"{1e3 * result.time_s[keep][i]:.2f}"))
     for row in rows:
         print(f"{row[0]:<28}{row[1]:>12}{row[2]:>12}")
+    if report is not None:
+        print(injury_table(injuries, risk))
     print(f"{result.solver['steps']} steps in {result.solver['wall_s']:.2f} s; wrote {out}")
     return 0
+
+
+def _validate(args) -> int:
+    from legsim.io.results import write_outputs
+    from legsim.validation import CONDITIONS, check_condition, format_table
+
+    model = legsim.load_model(args.model)
+    results, failed = {}, False
+    tables = []
+    for name in CONDITIONS:
+        result, injuries, _ = _simulate(model, builtin.load(name))
+        results[name] = result
+        checks = check_condition(name, result, injuries)
+        failed |= any(c.passed is False for c in checks)
+        tables.append(format_table(name, checks))
+
+    def files(folder):
+        from legsim.plots.figures import paper_figures
+
+        paper_figures(results, folder)
+        (folder / "validation.txt").write_text("\n\n".join(tables) + "\n")
+
+    out = args.out or Path("out") / "validation"
+    first = next(iter(results.values()))
+    write_outputs(first, out, extra=files)
+    print("\n\n".join(tables))
+    print(f"\nfigures and table in {out}; validation {'FAILED' if failed else 'passed'}")
+    return 1 if failed else 0
 
 
 def _model(args) -> int:
@@ -51,7 +130,9 @@ def _model(args) -> int:
                 walk(v)
 
     walk(model)
-    print(f"{model.meta.name}: {len(model.bodies)} bodies, {len(model.joints)} joints")
+    print(f"{model.meta.name}: {len(model.bodies)} bodies, {len(model.joints)} joints, "
+          f"{len(model.ligaments)} ligaments, {len(model.muscles)} muscles, "
+          f"{len(model.plane_contacts) + len(model.ellipsoid_contacts)} contacts")
     counts = {c.value: sum(1 for v in values if v.confidence is c) for c in Confidence}
     counts["unmarked"] = sum(1 for v in values if v.confidence is None)
     print("values by confidence: " + ", ".join(f"{k} {n}" for k, n in counts.items()))
@@ -98,11 +179,16 @@ def _sensitivity(args) -> int:
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="legsim", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run a scenario file and write channels.csv, summary.json")
+    run = sub.add_parser("run", help="run a scenario; write channels.csv, summary.json, plots")
     run.add_argument("scenario", help="a built-in scenario name (legsim scenarios) or a TOML file")
     run.add_argument("--out", type=Path, help="output folder (default out/<scenario name>)")
     run.add_argument("--model", type=Path, help="model TOML file (default: the built-in leg)")
     run.set_defaults(func=_run)
+    validate = sub.add_parser("validate", help="run both cadaver conditions against the "
+                              "validation targets; exit status 1 on any failure")
+    validate.add_argument("--out", type=Path, help="output folder (default out/validation)")
+    validate.add_argument("--model", type=Path, help="model TOML file (default: built-in)")
+    validate.set_defaults(func=_validate)
     names = sub.add_parser("scenarios", help="list the built-in scenarios")
     names.set_defaults(func=lambda args: print("\n".join(builtin.names())) or 0)
     model = sub.add_parser("model", help="check a model file and count its values by confidence")

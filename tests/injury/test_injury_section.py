@@ -107,3 +107,13 @@ def test_slope_needs_an_inverse_force_unit(model_dict):
     model_dict["injury"]["risk"]["kuppa2001_lower_tibia_axial"]["slope"]["unit"] = "kN"
     _expect(model_dict, "injury.risk.kuppa2001_lower_tibia_axial.slope",
             "not an inverse force unit")
+
+
+def test_section_survives_the_scenario_override_round_trip(model):
+    """scenario.run re-validates model_dump(mode="json") when a scenario overrides values."""
+    data = model.model_dump(mode="json", exclude_none=True)
+    assert model_from_dict(data).injury == model.injury
+    changed = model_from_dict(data, overrides={"injury.criteria.atfl_rupture.threshold": 200.0})
+    assert changed.injury.criteria["atfl_rupture"].threshold.si == 200.0
+    slope = changed.injury.risk["kuppa2001_lower_tibia_axial"].slope
+    assert slope.si == pytest.approx(0.670e-3, rel=1e-15)   # 1/kN kept through the dump

@@ -44,6 +44,7 @@ class Engine:
         self.wall_s = 0.0
         self.snapshots: list[dict] = []
         self.on_step = None  # optional f(engine) -> None, run before the forces each step
+        self.progress = None  # optional f(time_s) -> None, called at every snapshot
 
     # -- state ------------------------------------------------------------------------------
     def set_coordinate(self, joint: str, dof: str, value: float, rate: float = 0.0):
@@ -55,6 +56,10 @@ class Engine:
     def coordinate(self, joint: str, dof: str = "rotation") -> float:
         """Current value of one joint coordinate [rad or m]."""
         return float(self.data.qpos[self.built.dof(joint, dof).qpos])
+
+    def coordinates(self) -> dict[str, float]:
+        """Every hinge and slide coordinate by MuJoCo name [rad or m]."""
+        return {name: float(self.data.qpos[d.qpos]) for name, d in self.built.dofs.items()}
 
     def lock(self, *mj_names: str):
         """Lock joint coordinates at their current values (names like ``"knee_rotation"``)."""
@@ -68,7 +73,7 @@ class Engine:
         for name in mj_names:
             dof = self.built.dofs[name]
             self.data.eq_active[dof.lock] = 0
-            self.forces.restraints.release(name, float(self.data.qpos[dof.qpos]))
+        self.forces.restraints.engage("unlock", self.coordinates())
 
     def forward(self):
         """Recompute derived quantities (positions, sensors) of the current state."""
@@ -104,6 +109,8 @@ class Engine:
                     snap["sensor"] = d.sensordata.copy()
                     self.snapshots.append(snap)
                     self._check(qvel)
+                    if self.progress is not None:
+                        self.progress(snap["time"])
                     if stop is not None and stop(self):
                         return True
             self._check(qvel)

@@ -87,6 +87,16 @@ class ForceSystem:
         self._rootid = np.ascontiguousarray(built.mj.body_rootid, dtype=np.int64)
         self._args = None
 
+    def __deepcopy__(self, memo):
+        # the bound argument list views one MjData's buffers: a copy binds to its own data
+        import copy
+
+        new = self.__class__.__new__(self.__class__)
+        memo[id(self)] = new
+        for key, value in self.__dict__.items():
+            setattr(new, key, None if key in ("_args", "_data") else copy.deepcopy(value, memo))
+        return new
+
     def families(self):
         """(name, table) of each family, in kernel order."""
         return list(zip(FAMILIES, (self.restraints, self.belts, self.plane_contacts,

@@ -36,7 +36,7 @@ CARDAN_GUARD = math.radians(85.0)
 KIND, QPOS, DOF, LAW = 0, 1, 2, 3
 SCALAR, CARDAN = 0, 1
 # float parameters
-NEUTRAL, DAMPING, SLOPE, ELASTIC_LIMIT = 0, 1, 2, 3
+NEUTRAL, DAMPING, SLOPE, ELASTIC_LIMIT, ENGAGED = 0, 1, 2, 3, 4
 # state: peak on each side (excursion, force), dissipated damping energy
 POS_X, POS_F, NEG_X, NEG_F, DAMPED = 0, 1, 2, 3, 4
 STATE_SIZE = 5
@@ -76,7 +76,10 @@ def _restraint_moment(law_x, law_y, law_n, i_par, f_par, state, next_state, out,
         else:
             stored, lost = _side_energies(law_x, law_y, law_n, k, x, f, px, pf, state[r, POS_X],
                                           1.0, slope, limit)
-    damping = f_par[r, DAMPING] * rate
+    engaged = f_par[r, ENGAGED]  # 0 until a rig restraint is engaged, then 1
+    elastic *= engaged
+    stored *= engaged
+    damping = engaged * f_par[r, DAMPING] * rate
     next_state[r, DAMPED] = state[r, DAMPED] + damping * rate * dt
     out[r, OUT_Q] = q
     out[r, OUT_RATE] = rate
@@ -203,7 +206,7 @@ class RestraintTable:
     OUT_DISSIPATED_COLUMN = OUT_DISSIPATED
 
     def __init__(self, built, pool):
-        rows_i, rows_f, self.names, release = [], [], [], []
+        rows_i, rows_f, self.names, engage = [], [], [], []
         for name, joint in built.model.joints.items():
             for dof_name, r in joint.restraints.items():
                 linear = joint.kind.is_linear(dof_name)
@@ -219,16 +222,17 @@ class RestraintTable:
                 rows_f.append((0.0 if r.neutral is None else r.neutral.si,
                                0.0 if r.damping is None else r.damping.si,
                                0.0 if r.unloading_slope is None else r.unloading_slope.si,
-                               0.0 if r.elastic_limit is None else r.elastic_limit.si))
+                               0.0 if r.elastic_limit is None else r.elastic_limit.si,
+                               1.0 if r.engaged_from.value == "start" else 0.0))
                 self.names.append(f"{name}_{dof_name}")
-                release.append(r.neutral_at_release)
+                engage.append(r.engaged_from.value)
         # a ball joint's rows must be consecutive and in component order
         order = sorted(range(len(rows_i)), key=lambda k: (rows_i[k][0], rows_i[k][1],
                                                           rows_i[k][4]))
         self.names = [self.names[k] for k in order]
-        self.neutral_at_release = [release[k] for k in order]
+        self.engaged_from = [engage[k] for k in order]
         self.i_par = np.array([rows_i[k][:4] for k in order], dtype=np.int64).reshape(-1, 4)
-        self.f_par = np.array([rows_f[k] for k in order], dtype=float).reshape(-1, 4)
+        self.f_par = np.array([rows_f[k] for k in order], dtype=float).reshape(-1, 5)
         self._check_balls(rows_i, order)
         self.state = np.zeros((len(order), STATE_SIZE))
         self.next_state = np.zeros_like(self.state)
@@ -244,12 +248,17 @@ class RestraintTable:
             if comps != [0, 1, 2]:
                 raise ValueError("a Cardan restraint needs cardan_1, cardan_2 and cardan_3")
 
-    def release(self, mj_name: str, value: float) -> None:
-        """A joint coordinate was unlocked at ``value``: restraints that hold it where it was
-        released (``neutral_at_release``) take it as their neutral."""
+    def engage(self, event: str, values: dict[str, float]) -> list[str]:
+        """Engage the restraints waiting for ``event`` ("unlock", "harness_lock", or "all" for
+        every waiting one) about the coordinate values given by name; returns their names."""
+        done = []
         for row, name in enumerate(self.names):
-            if name == mj_name and self.neutral_at_release[row]:
-                self.f_par[row, NEUTRAL] = value
+            waiting = self.f_par[row, ENGAGED] == 0.0
+            if waiting and name in values and event in (self.engaged_from[row], "all"):
+                self.f_par[row, NEUTRAL] = values[name]
+                self.f_par[row, ENGAGED] = 1.0
+                done.append(name)
+        return done
 
     def commit(self):
         """Accept the trial state of the step just taken."""

@@ -29,6 +29,7 @@ __all__ = [
     "evaluate_injuries",
     "first_exceedance",
     "margin_histories",
+    "reads",
     "revised_tibia_index",
     "tibia_index",
 ]

@@ -20,8 +20,8 @@ _HEADER = ("structure", "criterion", "peak", "threshold", "margin", "t exceed", 
 def _amount(value: float | None, unit: str) -> str:
     if value is None:
         return "-"
-    if unit == "N":
-        return f"{value / 1e3:.3f} kN"
+    if unit == "N":  # ligament forces read in N, bone forces in kN
+        return f"{value:.1f} N" if abs(value) < 1e3 else f"{value / 1e3:.3f} kN"
     if unit == "N m":
         return f"{value:.1f} N m"
     return f"{value:.3f}"

@@ -26,8 +26,10 @@ def peaks(result: Result) -> dict:
     return out
 
 
-def summary(result: Result) -> dict:
-    """The ``summary.json`` content (schema in validation.md)."""
+def summary(result: Result, injury_report: dict | None = None) -> dict:
+    """The ``summary.json`` content (schema in validation.md); ``injury_report`` is
+    :func:`legsim.injury.injury_summary`'s ``{"injuries": [...], "risk": {...}}``."""
+    report = injury_report or {"injuries": [], "risk": {}}
     return {
         "scenario": result.scenario,
         "peaks": peaks(result),
@@ -35,8 +37,8 @@ def summary(result: Result) -> dict:
                                                            if e.element else {}),
                     **({"value": e.value} if e.value is not None else {})}
                    for e in result.events],
-        "injuries": [],
-        "risk": {},
+        "injuries": report["injuries"],
+        "risk": report["risk"],
         "solver": dict(result.solver),
     }
 
@@ -49,7 +51,8 @@ def write_channels_csv(result: Result, path: Path) -> None:
                fmt="%.9g")
 
 
-def write_outputs(result: Result, out_dir: str | Path, extra=None) -> Path:
+def write_outputs(result: Result, out_dir: str | Path, extra=None,
+                  injury_report: dict | None = None) -> Path:
     """Write channels.csv and summary.json (and ``extra(tmp_dir)`` files) into ``out_dir``.
 
     An existing ``out_dir`` is replaced only once the new one is complete.
@@ -60,7 +63,7 @@ def write_outputs(result: Result, out_dir: str | Path, extra=None) -> Path:
     try:
         write_channels_csv(result, tmp / "channels.csv")
         with open(tmp / "summary.json", "w") as fh:
-            json.dump(summary(result), fh, indent=2)
+            json.dump(summary(result, injury_report), fh, indent=2)
         if extra is not None:
             extra(tmp)
         if out_dir.exists():

@@ -25,11 +25,8 @@ In the file::
     kind = "peak_force"
     channel = "ligament_atfl_N"
     threshold = {value = 231.0, unit = "N", source = "...", confidence = "from memory, verify"}
-
     [injury.risk.kuppa2001_lower_tibia_axial]
-    kind = "logistic"
-    channel = "tibia_compression_distal_N"
-    intercept = {value = 4.572, unit = "1", source = "..."}
+    kind = "logistic"                        # + injury, channel, intercept = {...}
     slope = {value = 0.670, unit = "1/kN", source = "..."}
 
 Channel names are those of the validation contract (``validation.md``); anything else is an
@@ -133,7 +130,13 @@ def _checked(q: Quantity, dimension: str) -> Quantity:
 
 
 class Criterion(BaseModel):
-    """One failure criterion of one structure (a bone, a ligament, a tendon)."""
+    """One failure criterion of one structure (a bone, a ligament, a tendon).
+
+    ``channel`` (single-channel kinds) or ``load_cell`` with its ``cfc`` (load-cell kinds) say
+    what is read; ``critical_force`` [N] and ``critical_moment`` [N m] belong to the combined
+    kind; ``threshold`` is in N, N m or 1 by kind. ``rupture_elements`` names the engine's
+    belts (``ligament_atfl``, ``muscle_soleus``) whose rupture event also fails the structure.
+    """
 
     model_config = _FROZEN
 

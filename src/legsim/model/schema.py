@@ -74,6 +74,15 @@ class Body(BaseModel):
         return q
 
 
+class EngagedFrom(str, Enum):
+    """When a restraint starts acting. Rig elements that hold the leg where the positioning
+    phase left it take the coordinate's value at that moment as their neutral."""
+
+    START = "start"                  # from the beginning, about the file's neutral
+    UNLOCK = "unlock"                # when the joint is unlocked (the femur fixture)
+    HARNESS_LOCK = "harness_lock"    # when the harness mass is locked (the knee's slide)
+
+
 class Restraint(BaseModel):
     """Restraint of one degree of freedom: loading function, hysteresis, damping.
 
@@ -92,9 +101,7 @@ class Restraint(BaseModel):
     damping: Q("rotational_damping", nonnegative=True) | Q(
         "linear_damping", nonnegative=True) | None = None
     neutral: Q("angle") | Q("length") | None = None
-    neutral_at_release: bool = Field(
-        False, description="the neutral is the coordinate's value when the joint is unlocked "
-        "(a rig fixture that holds the leg where the positioning phase left it)")
+    engaged_from: EngagedFrom = EngagedFrom.START
     unloading_slope: Q("rotational_stiffness", positive=True) | Q(
         "linear_stiffness", positive=True) | None = None
     elastic_limit: Q("angle", nonnegative=True) | Q("length", nonnegative=True) | None = None

@@ -69,8 +69,6 @@ def place_leg(engine: Engine, scenario: Scenario) -> None:
     engine.set_coordinate("knee", "rotation", knee)
     engine.set_coordinate("hip", "rotation", -math.pi / 2 - knee)
     engine.set_coordinate("ankle", "rotation", scenario.ankle_rotation_rad)
-    for name, dof in engine.built.dofs.items():  # rig fixtures hold the starting posture
-        engine.forces.restraints.release(name, float(engine.data.qpos[dof.qpos]))
     engine.forward()
     engine.forces.relax_maxwell(engine.data, engine.dt)
     if engine.forces.rig.names:  # harness toward the foot along the tibia; bracing down
@@ -181,13 +179,61 @@ def _position(engine: Engine, scenario: Scenario, plate: _Plate, record_every: i
     world = d.xpos[b] + d.xmat[b].reshape(3, 3) @ harness_point
     rig.f_par[rig.row("harness"), 6] = pre.harness_N
     rig.lock("harness", world, engine.built.model.rig.harness_locked_stiffness.si)
-    events.append(Event(d.time, "harness mass locked"))
+    held = engine.forces.restraints.engage("harness_lock", engine.coordinates())
+    events.append(Event(d.time, "harness mass locked" + (f"; engaged {', '.join(held)}"
+                                                          if held else "")))
     engine.on_step = plate
     engine.advance(-d.time, record_every)
 
 
-def simulate(model: Model, scenario: Scenario) -> Result:
+class Prepared:
+    """A leg positioned in the rig at t = 0, ready for any pulse (see :func:`prepare`)."""
+
+    def __init__(self, model, scenario, engine, events):
+        self.model, self.scenario, self.engine, self.events = model, scenario, engine, events
+
+    def key(self, scenario: Scenario) -> dict:
+        """What the positioning depends on: the scenario without pulse, duration and name."""
+        data = scenario.model_dump(exclude={"name", "duration_ms"})
+        if data.get("footplate"):
+            data["footplate"].pop("pulse")
+        return data
+
+
+def prepare(model: Model, scenario: Scenario, progress=None) -> Prepared:
+    """Build the leg and run the positioning phase up to t = 0.
+
+    The result serves every scenario that differs from ``scenario`` only in its pulse, duration
+    and name (pulse calibration, severity studies): positioning is 70,000 steps of 0.7 s.
+    """
+    original, model = model, apply_overrides(model, scenario)
+    built = build(model, time_step=scenario.solver.time_step_s, gravity=GRAVITY,
+                  decorate=add_contact_geoms(model))
+    engine = Engine(built, rig_loads=_rig_loads(built))
+    engine.progress = progress
+    place_leg(engine, scenario)
+    events: list[Event] = []
+    if scenario.footplate is not None:
+        if model.rig is None or not engine.forces.plane_contacts.names:
+            raise ScenarioError(f"{scenario.name}: a footplate needs a model with plantar "
+                                "contacts and a [rig] section")
+        plate = _Plate(engine, scenario, plate_normal(engine, scenario))
+        engine.data.time = scenario.positioning.start_s
+        engine.on_step = plate
+        _position(engine, scenario, plate, scenario.steps_per_sample, events)
+        events.append(Event(engine.data.time, "intrusion start"))
+    else:  # no positioning: rig restraints hold the starting posture
+        engine.forces.restraints.engage("all", engine.coordinates())
+    return Prepared(original, scenario, engine, events)
+
+
+def simulate(model: Model, scenario: Scenario, prepared: Prepared | None = None,
+             progress=None) -> Result:
     """Run ``scenario`` on ``model`` and return its channels.
+
+    ``prepared`` (from :func:`prepare` with a scenario that differs only in pulse, duration and
+    name) skips the positioning phase; the result is the same as a full run. ``progress(t)`` is
+    called at every output sample.
 
     Raises
     ------
@@ -197,23 +243,19 @@ def simulate(model: Model, scenario: Scenario) -> Result:
         When the scenario cannot be carried out on this model (e.g. the plate never reaches
         the foot).
     """
-    model = apply_overrides(model, scenario)
-    built = build(model, time_step=scenario.solver.time_step_s, gravity=GRAVITY,
-                  decorate=add_contact_geoms(model))
-    engine = Engine(built, rig_loads=_rig_loads(built))
-    place_leg(engine, scenario)
-    record_every = scenario.steps_per_sample
-    events: list[Event] = []
+    if prepared is None:
+        prepared = prepare(model, scenario, progress)
+    elif prepared.key(scenario) != prepared.key(prepared.scenario) or prepared.model != model:
+        raise ScenarioError(f"{scenario.name}: the prepared positioning belongs to a different "
+                            "model or scenario (only pulse, duration and name may differ)")
+    import copy
+
+    engine = copy.deepcopy(prepared.engine)
+    engine.progress = progress
+    events = list(prepared.events)
     if scenario.footplate is not None:
-        if model.rig is None or not engine.forces.plane_contacts.names:
-            raise ScenarioError(f"{scenario.name}: a footplate needs a model with plantar "
-                                "contacts and a [rig] section")
-        plate = _Plate(engine, scenario, plate_normal(engine, scenario))
-        engine.data.time = scenario.positioning.start_s
-        engine.on_step = plate
-        _position(engine, scenario, plate, record_every, events)
-        events.append(Event(engine.data.time, "intrusion start"))
-    engine.advance(scenario.duration_ms * 1e-3, record_every)
+        engine.on_step.pulse = scenario.footplate.pulse.build()
+    engine.advance(scenario.duration_ms * 1e-3, scenario.steps_per_sample)
     result = raw_result(engine, scenario.name, scenario.output_rate_hz)
     add_leg_channels(result)
     for row, name in enumerate(engine.forces.belts.names):

@@ -12,9 +12,8 @@ A sweep file::
     "model_overrides.joints.knee.restraints.slide.damping" = {min = 250.0, max = 750.0}
 
 A path is a key of the scenario as its schema accepts it (``footplate.pulse.velocity_m_s``);
-``model_overrides.<model path>`` reaches the model file: the rest of the path is one key of the
-scenario's ``[model_overrides]`` table. TOML's own dotted keys (``model_overrides."a.b" = ...``)
-mean the same as the quoted path.
+``model_overrides.<model path>`` reaches the model file (:mod:`legsim.sweep.paths`). TOML's own
+dotted keys (``model_overrides."a.b" = ...``) mean the same as the quoted path.
 
 Run ids are the first 12 hex digits of a SHA-1 of the base scenario's content, the model file's
 bytes and the point's values: the same sweep file always gives the same ids, and a changed base
@@ -23,17 +22,14 @@ or model gives new ones, so a resumed sweep never mixes results of different mod
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import itertools
 import json
 import math
-import types
-import typing
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -42,10 +38,11 @@ from scipy.stats import qmc
 
 from legsim.model.loader import ModelError, builtin_model_path, load_model, read_toml
 from legsim.scenario import builtin
-from legsim.scenario.schema import Scenario, ScenarioError, scenario_from_dict
+from legsim.scenario.schema import ScenarioError, scenario_from_dict
+from legsim.sweep.paths import OVERRIDES, apply_point, check_path, flatten
 
-#: first key of a path that reaches the model file
-OVERRIDES = "model_overrides"
+__all__ = ["OVERRIDES", "Design", "Plan", "RunPoint", "SweepError", "SweepFile", "apply_point",
+           "load_sweep", "make_plan"]
 
 Value = float | int | bool | str
 
@@ -167,80 +164,6 @@ class Plan:
         return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
-def apply_point(scenario: dict, parameters: Sequence[str], values: Sequence) -> dict:
-    """The scenario dict with each dotted path set to its value (a new dict)."""
-    data = copy.deepcopy(scenario)
-    for path, value in zip(parameters, values):
-        if path.startswith(OVERRIDES + "."):
-            data.setdefault(OVERRIDES, {})[path[len(OVERRIDES) + 1:]] = value
-            continue
-        node = data
-        *tables, last = path.split(".")
-        for key in tables:
-            node = node.setdefault(key, {})
-            if not isinstance(node, dict):
-                raise ScenarioError(f"{path}: {key} is a value, not a table")
-        node[last] = value
-    return data
-
-
-def _field_models(annotation) -> list[type[BaseModel]]:
-    """The pydantic models a field's annotation can hold (through unions and Annotated)."""
-    origin = typing.get_origin(annotation)
-    if origin in (typing.Union, types.UnionType, typing.Annotated):
-        args = typing.get_args(annotation)
-        return [m for a in (args[:1] if origin is typing.Annotated else args)
-                for m in _field_models(a)]
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return [annotation]
-    return []
-
-
-def _schema_has(cls: type[BaseModel], keys: list[str]) -> bool:
-    field = cls.model_fields.get(keys[0])
-    if field is None:
-        return False
-    if len(keys) == 1:
-        return True
-    if typing.get_origin(field.annotation) is dict:
-        return True  # a free-form table: its keys are checked when the point is validated
-    return any(_schema_has(m, keys[1:]) for m in _field_models(field.annotation))
-
-
-def _check_path(path: str, model_data: dict) -> None:
-    """Raise ValueError unless ``path`` names a scenario key or a value of the model file."""
-    keys = path.split(".")
-    if not all(keys):
-        raise ValueError(f'parameters."{path}": empty key in the dotted path')
-    if keys[0] == OVERRIDES:
-        if len(keys) == 1:
-            raise ValueError(f'parameters."{path}": name a model value after {OVERRIDES}.')
-        node = model_data
-        for i, key in enumerate(keys[1:]):
-            if not isinstance(node, dict) or key not in node:
-                raise ValueError(f'parameters."{path}": the model file has no key '
-                                 f"{'.'.join(keys[1:i + 2])!r}")
-            node = node[key]
-        if isinstance(node, dict) and "value" not in node:
-            raise ValueError(f'parameters."{path}": is a table of the model file; name one of '
-                             f"its keys ({', '.join(node)})")
-    elif not _schema_has(Scenario, keys):
-        raise ValueError(f'parameters."{path}": the scenario has no key {path!r} '
-                         "(check its spelling against the scenario file's documentation)")
-
-
-def _flatten(table: dict, prefix: str = "") -> dict:
-    """[parameters] with TOML's dotted keys joined back into one dotted path per parameter."""
-    out = {}
-    for key, spec in table.items():
-        path = f"{prefix}{key}"
-        if isinstance(spec, dict) and not ({"min", "max"} & set(spec)):
-            out.update(_flatten(spec, path + "."))
-        else:
-            out[path] = spec
-    return out
-
-
 def _locate(name: str, folder: Path | None) -> Path:
     p = Path(name)
     if folder is not None and not p.is_absolute() and (folder / p).exists():
@@ -271,7 +194,7 @@ def make_plan(base: str, parameters: Sequence[str], rows, model: str | None = No
         raise SweepError(f"{label}: model: {exc}") from None
     try:
         for path in parameters:
-            _check_path(path, model_data)
+            check_path(path, model_data)
     except ValueError as exc:
         raise SweepError(f"{label}: {exc}") from None
     digest = hashlib.sha1(json.dumps(scenario, sort_keys=True, default=str).encode())
@@ -325,7 +248,7 @@ def load_sweep(path: str | Path) -> Plan:
     path = Path(path)
     data = read_toml(path, error=SweepError)
     if isinstance(data.get("parameters"), dict):
-        data["parameters"] = _flatten(data["parameters"])
+        data["parameters"] = flatten(data["parameters"])
     try:
         spec = SweepFile.model_validate(data)
     except ValidationError as exc:

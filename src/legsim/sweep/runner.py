@@ -1,7 +1,8 @@
 """Running a sweep: every point of a plan, on a process pool or a Dask cluster, into one table.
 
-Each point runs in a worker (:func:`run_point`), which loads the model file once per process
-and returns one flat row; the parent appends rows to ``DIR/results.csv`` as they complete.
+Each point runs in a worker (:func:`legsim.sweep.worker.run_point`), which returns one flat
+row; the parent appends rows to ``DIR/results.csv`` (:mod:`legsim.sweep.table`) as they
+complete, so memory stays flat with the number of runs.
 
 Failure handling:
 
@@ -17,45 +18,24 @@ Failure handling:
 
 from __future__ import annotations
 
-import functools
-import itertools
 import multiprocessing
 import os
-import sys
 import time
 from collections import Counter, deque
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from itertools import islice
 from pathlib import Path
 
-from legsim.io.results import summary
-from legsim.model.loader import load_model
-from legsim.scenario.run import simulate
-from legsim.scenario.schema import scenario_from_dict
-from legsim.sweep.design import Plan, SweepError, apply_point, load_sweep
+from legsim.sweep.design import Plan, SweepError, load_sweep
+from legsim.sweep.progress import Progress
 from legsim.sweep.table import ResultsTable, write_parquet
+from legsim.sweep.worker import Job, error_row, one_line, run_point
 
 #: isolated deaths after which a run is recorded as "worker died" (it has then run 1 + RETRIES
 #: times: once in the pool that broke, RETRIES times alone)
 RETRIES = 2
-
-#: TEST ONLY: comma-separated run ids whose worker exits with os._exit(1) after simulating, to
-#: test that a killed worker loses nothing. With TEST_KILL_ONCE_ENV naming a folder, each of
-#: them dies only on its first try (a marker file there remembers it).
-TEST_KILL_ENV = "LEGSIM_TEST_KILL_RUN_IDS"
-TEST_KILL_ONCE_ENV = "LEGSIM_TEST_KILL_ONCE_DIR"
-
-
-@dataclass(frozen=True)
-class Job:
-    """What a worker needs for one run (small and picklable)."""
-
-    run_id: str
-    parameters: tuple
-    values: tuple
-    scenario: dict
-    model: str | None
 
 
 @dataclass(frozen=True)
@@ -74,68 +54,6 @@ class SweepReport:
     @property
     def runs_per_s(self) -> float:
         return self.executed / self.wall_s if self.wall_s > 0 else 0.0
-
-
-@functools.lru_cache(maxsize=4)
-def _model(path: str | None):
-    return load_model(path)
-
-
-def _one_line(exc: BaseException) -> str:
-    known = isinstance(exc, ValueError) or type(exc).__name__ == "SimulationError"
-    text = str(exc) if known else f"{type(exc).__name__}: {exc}"
-    return " ".join(text.split()) or type(exc).__name__
-
-
-def _test_kill_hook(run_id: str) -> None:
-    ids = os.environ.get(TEST_KILL_ENV, "")
-    if not ids or run_id not in ids.split(","):
-        return
-    once = os.environ.get(TEST_KILL_ONCE_ENV)
-    if once:
-        marker = Path(once) / run_id
-        if marker.exists():
-            return
-        marker.touch()
-    os._exit(1)
-
-
-def outputs(run_summary: dict) -> dict:
-    """The table columns of a run summary: peaks, the first injury and the risks.
-
-    ``injuries`` and ``risk`` are read with ``get`` so that summaries without them (before the
-    injury module) give an empty ``first_injury`` and no risk columns.
-    """
-    row = {f"peak_{name}": peak["value"] for name, peak in run_summary["peaks"].items()}
-    injuries = run_summary.get("injuries") or []
-    first = min(injuries, key=lambda i: i.get("time_s", float("inf")), default=None)
-    row["first_injury"] = "" if first is None else (first.get("structure")
-                                                    or first.get("criterion") or "")
-    row["first_injury_time_s"] = None if first is None else first.get("time_s")
-    for name, risk in (run_summary.get("risk") or {}).items():
-        if isinstance(risk, dict):
-            row.update({f"risk_{name}_{k}": v for k, v in risk.items()})
-        else:
-            row[f"risk_{name}"] = risk
-    return row
-
-
-def error_row(job: Job, message: str) -> dict:
-    """The row of a run that produced no result."""
-    return {"run_id": job.run_id, **dict(zip(job.parameters, job.values)),
-            "status": "error", "error": message}
-
-
-def run_point(job: Job) -> dict:
-    """Run one point and return its row (never raises for a bad value or an unstable run)."""
-    try:
-        data = apply_point(job.scenario, job.parameters, job.values)
-        result = simulate(_model(job.model), scenario_from_dict(data, label="scenario"))
-        row = outputs(summary(result))
-    except Exception as exc:  # a failed run is a row of the table; the sweep goes on
-        return error_row(job, _one_line(exc))
-    _test_kill_hook(job.run_id)
-    return {**error_row(job, ""), "status": "ok", **row}
 
 
 def _pool(workers: int) -> ProcessPoolExecutor:
@@ -158,7 +76,7 @@ def _run_pool(jobs, workers: int, emit) -> None:
                 isolated = True
             elif not suspects:
                 isolated = False
-                for job in itertools.islice(jobs, limit - len(inflight)):
+                for job in islice(jobs, limit - len(inflight)):
                     inflight[pool.submit(run_point, job)] = job
             if not inflight:
                 return
@@ -166,7 +84,7 @@ def _run_pool(jobs, workers: int, emit) -> None:
             if not any(isinstance(f.exception(), BrokenProcessPool) for f in done):
                 for f in done:
                     job = inflight.pop(f)
-                    emit(error_row(job, _one_line(f.exception())) if f.exception() else f.result())
+                    emit(error_row(job, one_line(f.exception())) if f.exception() else f.result())
                 continue
             wait(inflight)  # a broken pool fails all its futures; collect what finished
             lost = []
@@ -174,7 +92,7 @@ def _run_pool(jobs, workers: int, emit) -> None:
                 if isinstance(f.exception(), BrokenProcessPool):
                     lost.append(job)
                 else:
-                    emit(error_row(job, _one_line(f.exception())) if f.exception() else f.result())
+                    emit(error_row(job, one_line(f.exception())) if f.exception() else f.result())
             inflight.clear()
             pool.shutdown(wait=True)
             pool = _pool(workers)
@@ -190,72 +108,6 @@ def _run_pool(jobs, workers: int, emit) -> None:
                 suspects.extend(lost)
     finally:
         pool.shutdown(wait=False, cancel_futures=True)
-
-
-def _connect(scheduler: str):
-    try:
-        from distributed import Client
-
-        return Client(scheduler, timeout="10s")
-    except Exception as exc:  # a bad address or no scheduler: bad input, nothing written
-        raise SweepError(f"--scheduler {scheduler}: cannot connect ({_one_line(exc)})") from None
-
-
-def _run_dask(jobs, client, emit) -> None:
-    from distributed import KilledWorker, as_completed
-
-    limit = 2 * max(1, sum(client.nthreads().values()))
-    owner, pending = {}, as_completed()
-
-    def submit(job):
-        future = client.submit(run_point, job, pure=False)
-        owner[future.key] = job
-        pending.add(future)
-
-    for job in itertools.islice(jobs, limit):
-        submit(job)
-    for future in pending:
-        job = owner.pop(future.key)
-        try:
-            emit(future.result())
-        except KilledWorker as exc:
-            emit(error_row(job, f"worker died: Dask gave up ({_one_line(exc)})"))
-        except Exception as exc:  # pickling or scheduler trouble: recorded, the sweep goes on
-            emit(error_row(job, _one_line(exc)))
-        future.release()
-        nxt = next(jobs, None)
-        if nxt is not None:
-            submit(nxt)
-
-
-class _Progress:
-    """tqdm when installed, else a counter on stderr (at most twice a second)."""
-
-    def __init__(self, total: int, enabled: bool):
-        self.total, self.enabled, self.n, self.errors, self.last = total, enabled, 0, 0, 0.0
-        try:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, unit="run", disable=not enabled)
-        except ImportError:
-            self.bar = None
-
-    def update(self, row: dict) -> None:
-        self.n += 1
-        self.errors += row["status"] != "ok"
-        if self.bar is not None:
-            self.bar.update(1)
-            self.bar.set_postfix(errors=self.errors, refresh=False)
-        elif self.enabled and (time.monotonic() - self.last > 0.5 or self.n == self.total):
-            self.last = time.monotonic()
-            print(f"\rsweep: {self.n}/{self.total} runs, {self.errors} errors", end="",
-                  file=sys.stderr, flush=True)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-        elif self.enabled and self.n:
-            print(file=sys.stderr)
 
 
 def run_sweep(sweep: Plan | str | Path, out_dir: str | Path, workers: int | None = None,
@@ -288,7 +140,11 @@ def run_sweep(sweep: Plan | str | Path, out_dir: str | Path, workers: int | None
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise SweepError(f"--out {out_dir}: is a file, not a folder")
-    client = _connect(scheduler) if scheduler else None
+    client = None
+    if scheduler:  # connect before writing anything: an unreachable scheduler is bad input
+        from legsim.sweep.cluster import connect
+
+        client = connect(scheduler)
     start = time.perf_counter()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -312,7 +168,7 @@ def run_sweep(sweep: Plan | str | Path, out_dir: str | Path, workers: int | None
                     yield Job(point.run_id, plan.parameters, point.values, plan.scenario,
                               plan.model)
 
-        bar, counts = _Progress(todo, progress), Counter()
+        bar, counts = Progress(todo, progress), Counter()
 
         def emit(row):
             table.append(row)
@@ -321,7 +177,9 @@ def run_sweep(sweep: Plan | str | Path, out_dir: str | Path, workers: int | None
 
         try:
             if client is not None:
-                _run_dask(fresh(), client, emit)
+                from legsim.sweep.cluster import run_on_cluster
+
+                run_on_cluster(fresh(), client, emit)
             elif workers == 0:
                 for job in fresh():
                     emit(run_point(job))

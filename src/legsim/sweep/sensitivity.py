@@ -1,17 +1,8 @@
 """Which uncertain tissue parameters matter: Morris screening and Sobol indices (SALib).
 
-Parameters: every scalar of the model file's tissue sections (joint restraints, ligaments,
-muscles, the Achilles tendon, contacts) whose confidence is ``assumption`` or ``from memory,
-verify`` (or whose source starts with "assumption"): a quantity's value, or a law's constants
-(``k``, ``A``, ``B``, ``A_negative``, ``B_negative``, ``x_switch``). Left out: tabulated laws
-(their x, y lists), geometry (vectors), the rig's hip joint and numerical smoothing
-(``friction_velocity``, ``damping_ramp``). Each reaches the model as a ``model_overrides`` path.
-
-Ranges: ± one standard deviation, relative, where ``parameters.md`` gives a mean ± SD for the
-value (:data:`RANGES`, each with its row); else ± 50 % (:data:`DEFAULT_HALF_WIDTH`, the spread
-parameters.md G8 asks for where it has no data). An end the model's validation rejects (the heel
-pad's bottoming stiffness may not exceed its unloading slope) is pulled in by bisection to the
-last accepted value, and the note says so.
+The parameters and their ranges are those of :mod:`legsim.sweep.uncertain`; each run is a point
+of a sweep (:mod:`legsim.sweep.runner`), so a study runs on the local pool or on Dask and
+resumes like any sweep.
 
 Outputs: ``peak_tibia_compression_N``, ``peak_achilles_tension_N`` and every ``risk_*`` column
 of the runs, each only where the results hold it (a note says which were skipped). Morris
@@ -23,134 +14,23 @@ output's variance they take part in.
 from __future__ import annotations
 
 import csv
-import fnmatch
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from legsim.model.loader import ModelError, builtin_model_path, model_from_dict, read_toml
+from legsim.model.loader import ModelError
 from legsim.sweep.design import OVERRIDES, SweepError, make_plan
 from legsim.sweep.runner import SweepReport, run_sweep
 from legsim.sweep.table import read_rows
+from legsim.sweep.uncertain import Uncertain, uncertain_parameters
 
-TISSUE_SECTIONS = ("joints", "ligaments", "muscles", "achilles", "plane_contacts",
-                   "ellipsoid_contacts")
-NOT_TISSUE = ("joints.hip.",)  # the rig's centring spring on the cylindrical hip joint
-NUMERICAL_KEYS = {"friction_velocity", "damping_ramp"}
-LAW_CONSTANTS = ("k", "A", "B", "A_negative", "B_negative", "x_switch")
-UNCERTAIN = {"assumption", "from memory, verify"}
-DEFAULT_HALF_WIDTH = 0.5
+__all__ = ["METHODS", "OUTPUTS", "SensitivityReport", "indices", "plot_ranking", "problem",
+           "ranking", "run_sensitivity", "sample", "uncertain_parameters"]
+
 OUTPUTS = ("peak_tibia_compression_N", "peak_achilles_tension_N")
 METHODS = {"morris": 10, "sobol": 64}  # method -> default samples (trajectories, base size)
-
-#: model path -> (relative half-width = SD / mean, the parameters.md row it comes from)
-RANGES = {
-    "ligaments.atfl.failure_force": (100 / 231, "§1 Siegler 1988: ATFL ultimate 231 ± 100 N"),
-    "ligaments.ptfl.failure_force": (169 / 418, "§1 Siegler 1988: PTFL ultimate 418 ± 169 N"),
-    "ligaments.cfl.failure_force": (145 / 307, "§1 Siegler 1988: CFL ultimate 307 ± 145 N"),
-    "ligaments.attl.failure_force": (71 / 714, "§1 Attarian 1985: deep deltoid 714 ± 71 N"),
-    "ligaments.pttl.failure_force": (71 / 714, "§1 Attarian 1985: deep deltoid 714 ± 71 N"),
-    "achilles.failure_force": (1.1 / 4.6, "§2 Wren 2001: rupture 4.6 ± 1.1 kN"),
-    "ligaments.aitfl.law.A": (64 / 162, "§1 Hoefnagels 2007: AITFL 162 ± 64 N/mm (A ∝ k)"),
-    "ligaments.pitfl.law.A": (64 / 162, "§1 Hoefnagels 2007 via G1 (PITFL = AITFL; A ∝ k)"),
-    "joints.ankle.restraints.rotation.loading.A": (
-        9.2 / 40.1, "§4 Parenteau 1998: PF failure moment 40.1 ± 9.2 N m (A scales it)"),
-    "joints.ankle.restraints.rotation.loading.A_negative": (
-        16.5 / 33.1, "§4 Parenteau 1998: DF failure moment 33.1 ± 16.5 N m (A scales it)"),
-    "joints.subtalar.restraints.rotation.loading.A": (
-        14.5 / 34.1, "§4 Parenteau 1998: inversion failure moment 34.1 ± 14.5 N m"),
-    "joints.subtalar.restraints.rotation.loading.A_negative": (
-        12.2 / 48.1, "§4 Parenteau 1998: eversion failure moment 48.1 ± 12.2 N m"),
-    "joints.knee.restraints.slide.loading.k": (0.5, "G8: ±50 % of the knee axial compliance"),
-}
-
-
-@dataclass(frozen=True)
-class Uncertain:
-    """An uncertain model value and the range it is varied over (in the model file's unit)."""
-
-    path: str
-    value: float
-    low: float
-    high: float
-    confidence: str
-    range_source: str
-
-
-def _candidates(node, path: str):
-    if not isinstance(node, dict):
-        return
-    sure = node.get("confidence")
-    doubtful = sure in UNCERTAIN or (sure is None and str(node.get("source", "")).lower()
-                                     .startswith("assumption"))
-    if "kind" in node and "x_unit" in node:  # a law: its scalar constants
-        for name in LAW_CONSTANTS if doubtful else ():
-            if isinstance(node.get(name), (int, float)):
-                yield f"{path}.{name}", float(node[name]), sure or "assumption"
-        return
-    if "value" in node and "unit" in node:  # a quantity: scalars only (vectors are geometry)
-        if doubtful and isinstance(node["value"], (int, float)):
-            yield path, float(node["value"]), sure or "assumption"
-        return
-    for key, child in node.items():
-        if key not in NUMERICAL_KEYS:
-            yield from _candidates(child, f"{path}.{key}" if path else key)
-
-
-def _accepts(data: dict, path: str, value: float) -> str:
-    """'' when the model validates with ``path = value``, else the model's message."""
-    try:
-        model_from_dict(data, overrides={path: value})
-    except ModelError as exc:
-        return str(exc)
-    return ""
-
-
-def _clip(data, path, value, end) -> tuple[float, str]:
-    reason = _accepts(data, path, end)
-    if not reason:
-        return end, ""
-    good, bad = value, end
-    for _ in range(30):  # bisection to 1e-9 of the range: the last value the model accepts
-        middle = 0.5 * (good + bad)
-        good, bad = (middle, bad) if not _accepts(data, path, middle) else (good, middle)
-    return good, f"; clipped at {good:.6g} ({reason.split(': ', 1)[-1]})"
-
-
-def uncertain_parameters(model: str | Path | None = None,
-                         only: list[str] | None = None) -> tuple[list[Uncertain], list[str]]:
-    """The uncertain tissue values of a model file with their ranges, and notes.
-
-    Parameters
-    ----------
-    model : path, optional
-        Model file (default: the built-in leg).
-    only : list of str, optional
-        Shell patterns (``ligaments.*.failure_force``); keep the paths matching any.
-    """
-    path = builtin_model_path() if model is None else Path(model)
-    data = read_toml(path)
-    found, notes = [], []
-    for section in TISSUE_SECTIONS:
-        for key, value, confidence in _candidates(data.get(section), section):
-            if key.startswith(NOT_TISSUE):
-                continue
-            if only and not any(fnmatch.fnmatchcase(key, p) for p in only):
-                continue
-            if value == 0.0:
-                notes.append(f"{key}: value 0, no relative range; left out")
-                continue
-            half, source = RANGES.get(key, (DEFAULT_HALF_WIDTH, "default ±50 %"))
-            low, note_low = _clip(data, key, value, value * (1 - half))
-            high, note_high = _clip(data, key, value, value * (1 + half))
-            found.append(Uncertain(key, value, low, high, confidence,
-                                   source + note_low + note_high))
-    if not found:
-        raise SweepError(f"no uncertain tissue parameter in {path.name}" +
-                         (f" matches {', '.join(only)}" if only else ""))
-    return found, notes
 
 
 def problem(parameters: list[Uncertain]) -> dict:
@@ -169,7 +49,7 @@ def sample(salib_problem: dict, method: str, samples: int, seed: int = 1) -> np.
     if method == "sobol":
         from SALib.sample import sobol
 
-        if samples < 2 or samples & (samples - 1):
+        if samples < 1 or samples & (samples - 1):
             raise SweepError(f"--samples {samples}: Sobol needs a power of 2 (e.g. 64)")
         return sobol.sample(salib_problem, samples, calc_second_order=False, seed=seed)
     raise SweepError(f"method: {method!r} is not one of {', '.join(METHODS)}")
@@ -224,7 +104,7 @@ def _outputs(x, ids, rows, columns, salib_problem, method, seed, notes) -> dict:
         if failed:
             notes.append(f"{name}: {failed} of {len(y)} runs gave no value (runs/results.csv "
                          f"says why); {method} needs every run; skipped")
-        elif np.ptp(y) == 0.0:
+        elif np.ptp(y) <= 1e-9 * max(1.0, float(np.max(np.abs(y)))):  # rounding noise only
             notes.append(f"{name}: the same in every run ({y[0]:g}); nothing to rank")
         else:
             rankings[name] = ranking(salib_problem["names"],
@@ -252,6 +132,10 @@ def run_sensitivity(scenario: str, out_dir: str | Path, method: str = "morris",
     samples = METHODS[method] if samples is None else samples
     if samples < 1:
         raise SweepError(f"--samples {samples}: must be >= 1")
+    if method == "sobol" and samples & (samples - 1):
+        raise SweepError(f"--samples {samples}: Sobol needs a power of 2 (e.g. 64)")
+    label = f"sensitivity of {scenario}"
+    make_plan(scenario, [], [], model=model, label=label)  # a bad scenario or model fails fast
     try:
         params, notes = uncertain_parameters(model, only)
     except ModelError as exc:
@@ -259,7 +143,7 @@ def run_sensitivity(scenario: str, out_dir: str | Path, method: str = "morris",
     salib_problem = problem(params)
     x = sample(salib_problem, method, samples, seed)
     plan = make_plan(scenario, [f"{OVERRIDES}.{p.path}" for p in params], x, model=model,
-                     label=f"sensitivity of {scenario}")
+                     label=label)
     out_dir = Path(out_dir)
     runs = run_sweep(plan, out_dir / "runs", workers=workers, scheduler=scheduler,
                      progress=progress)
@@ -290,9 +174,10 @@ def plot_ranking(rankings: dict[str, list[dict]], path: str | Path, method: str,
     """Horizontal bars of the ``top`` parameters per output (Morris mu* or Sobol ST and S1)."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9, 1.2 + 0.32 * top * len(rankings)), layout="constrained")
-    for ax, (output, table) in zip(np.atleast_1d(fig.subplots(len(rankings), 1)),
-                                   rankings.items()):
+    rows = min(top, max(len(t) for t in rankings.values()))
+    fig = Figure(figsize=(9, len(rankings) * (1.0 + 0.3 * rows)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(rankings), 1))
+    for ax, (output, table) in zip(axes, rankings.items(), strict=True):
         shown = table[:top][::-1]
         names = [row["parameter"] for row in shown]
         key, conf = ("mu_star", "mu_star_conf") if method == "morris" else ("ST", "ST_conf")

@@ -110,7 +110,8 @@ class ResultsTable:
         self._open()
 
     def _open(self) -> None:
-        self._fh = open(self.path, "a", newline="")
+        # kept open across appends (closed by close()): one open per sweep, not per row
+        self._fh = open(self.path, "a", newline="")  # noqa: SIM115
         self._writer = csv.DictWriter(self._fh, fieldnames=self.columns, restval="")
 
     def append(self, row: dict) -> None:

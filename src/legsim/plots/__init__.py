@@ -1,0 +1,1 @@
+"""Figures of results; the only package that imports matplotlib."""

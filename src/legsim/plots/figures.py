@@ -1,0 +1,69 @@
+"""Time-history figures: the paper's Figs 5-7 (tibia compression, ankle flexion, Achilles
+tension against time, both conditions) and a per-run overview."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+PAPER_FIGURES = (
+    ("fig5_tibia_compression.png", "tibia_compression_N", "tibia compression (N)",
+     "Fig. 5: tibia response"),
+    ("fig6_ankle_flexion.png", "ankle_dorsiflexion_deg", "ankle dorsiflexion (deg)",
+     "Fig. 6: ankle flexion response"),
+    ("fig7_achilles_tension.png", "achilles_tension_N", "Achilles tension (N)",
+     "Fig. 7: Achilles tendon response"),
+)
+
+
+def _plot(ax, result, channel, label):
+    keep = result.time_s >= -0.005
+    ax.plot(1e3 * result.time_s[keep], result[channel][keep], label=label)
+
+
+def paper_figures(results: dict, out_dir: Path) -> list[Path]:
+    """Figs 5-7 for the results of both conditions ({name: Result}); returns the files."""
+    out_dir = Path(out_dir)
+    files = []
+    for filename, channel, ylabel, title in PAPER_FIGURES:
+        fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+        for name, result in results.items():
+            _plot(ax, result, channel, name)
+        ax.set_xlabel("time from footplate motion start (ms)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title + " (legsim)")
+        ax.grid(alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out_dir / filename)
+        plt.close(fig)
+        files.append(out_dir / filename)
+    return files
+
+
+def run_overview(result, out_dir: Path) -> Path:
+    """Footplate, tibia, fibula and Achilles forces and the ankle angle of one run."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.0, 6.0), dpi=120, sharex=True)
+    for channel in ("footplate_force_N", "tibia_compression_N", "fibula_compression_N",
+                    "achilles_tension_N"):
+        if channel in result:
+            _plot(top, result, channel, channel)
+    for channel in ("ankle_dorsiflexion_deg", "ankle_inversion_deg", "subtalar_inversion_deg"):
+        if channel in result:
+            _plot(bottom, result, channel, channel)
+    top.set_ylabel("force (N)")
+    bottom.set_ylabel("angle (deg)")
+    bottom.set_xlabel("time from footplate motion start (ms)")
+    top.set_title(result.scenario)
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(out_dir) / "overview.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path

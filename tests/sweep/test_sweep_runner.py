@@ -1,0 +1,204 @@
+"""Running sweeps: the same rows on every executor, resume, failed runs, killed workers."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from legsim import cli
+from legsim.sweep import runner, worker
+from legsim.sweep.design import load_sweep
+from legsim.sweep.runner import run_sweep
+from legsim.sweep.table import ResultsTable
+from legsim.sweep.worker import Job, run_point
+
+LHS_20 = """
+    design = "lhs"
+    samples = 20
+    seed = 3
+    [parameters]
+    "knee.initial_flexion_deg" = {min = 30.0, max = 90.0}
+    model_overrides."joints.knee.restraints.slide.damping" = {min = 250.0, max = 750.0}
+    """
+
+
+def rows(path):
+    with open(path, newline="") as fh:
+        return {row["run_id"]: row for row in csv.DictReader(fh)}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory, short_base):
+    """The 20-run sweep run one by one in this process: (sweep file, rows by run id)."""
+    folder = tmp_path_factory.mktemp("reference")
+    sweep = folder / "sweep.toml"
+    sweep.write_text(f'base = "{short_base}"\n' + LHS_20)
+    report = run_sweep(sweep, folder / "out", workers=0, progress=False)
+    assert (report.executed, report.ok, report.errors) == (20, 20, 0)
+    return sweep, rows(report.results)
+
+
+def test_reference_rows_hold_inputs_peaks_and_injuries(reference):
+    sweep, table = reference
+    assert set(table) == {p.run_id for p in load_sweep(sweep)}
+    row = next(iter(table.values()))
+    assert 30.0 <= float(row["knee.initial_flexion_deg"]) <= 90.0
+    assert row["status"] == "ok" and row["error"] == ""
+    assert float(row["peak_tibia_compression_N"]) > 0.0  # the leg's own weight on the tibia
+    assert row["first_injury"] == ""  # no injury module output yet: an empty column
+    # a knee more flexed or less damped changes the peaks: the points really differ
+    assert len({r["peak_tibia_compression_N"] for r in table.values()}) == 20
+
+
+def test_process_pool_gives_identical_rows(reference, tmp_path):
+    sweep, expected = reference
+    report = run_sweep(sweep, tmp_path / "pool", workers=2, progress=False)
+    assert report.executed == 20
+    assert rows(report.results) == expected  # every cell, as text: bit-identical floats
+
+
+def test_dask_cluster_gives_identical_rows(reference, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    sweep, expected = reference
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        report = run_sweep(sweep, tmp_path / "dask", scheduler=cluster.scheduler_address,
+                           progress=False)
+    assert report.executed == 20
+    assert rows(report.results) == expected
+
+
+def test_rerun_recomputes_only_the_deleted_rows(reference, tmp_path, monkeypatch):
+    sweep, expected = reference
+    out = tmp_path / "resume"
+    out.mkdir()
+    kept = sorted(expected)[::2]
+    with open(out / "results.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(next(iter(expected.values()))))
+        writer.writeheader()
+        writer.writerows(expected[i] for i in kept)
+    calls = []
+    simulate = worker.simulate
+    monkeypatch.setattr(worker, "simulate", lambda *a: calls.append(1) or simulate(*a))
+    report = run_sweep(sweep, out, workers=0, progress=False)
+    assert (len(calls), report.executed, report.skipped) == (10, 10, 10)
+    assert rows(out / "results.csv") == expected
+    again = run_sweep(sweep, out, workers=0, progress=False)
+    assert (len(calls), again.executed, again.skipped) == (10, 0, 20)
+
+
+def test_invalid_points_are_recorded_and_the_rest_finish(sweep_file, tmp_path):
+    sweep = sweep_file("""
+        design = "grid"
+        [parameters]
+        "knee.initial_flexion_deg" = [40.0, nan, 200.0]
+        model_overrides."joints.knee.restraints.slide.damping" = [500.0, -1.0]
+        """)
+    report = run_sweep(sweep, tmp_path / "out", workers=0, progress=False)
+    table = rows(report.results)
+    assert (report.executed, report.ok, report.errors) == (6, 1, 5)
+    by_values = {(r["knee.initial_flexion_deg"], r[
+        "model_overrides.joints.knee.restraints.slide.damping"]): r for r in table.values()}
+    good = by_values[("40.0", "500.0")]
+    assert good["status"] == "ok" and float(good["peak_tibia_compression_N"]) > 0.0
+    assert "knee.initial_flexion_deg: Input should be a finite number" in \
+        by_values[("nan", "500.0")]["error"]
+    assert "knee.initial_flexion_deg: Input should be less than or equal to 150" in \
+        by_values[("200.0", "500.0")]["error"]
+    negative = by_values[("40.0", "-1.0")]
+    assert negative["status"] == "error" and negative["peak_tibia_compression_N"] == ""
+    assert "model_overrides: joints.knee.restraints.slide.damping: " in negative["error"]
+
+
+def test_a_killed_worker_loses_nothing(reference, tmp_path, monkeypatch):
+    """One run kills its worker once (retried: the same row), one every time (marked)."""
+    sweep, expected = reference
+    dies_once, dies_always = sorted(expected)[3], sorted(expected)[11]
+    monkeypatch.setenv(worker.TEST_KILL_ENV, f"{dies_once}:once,{dies_always}")
+    monkeypatch.setenv(worker.TEST_KILL_ONCE_ENV, str(tmp_path))
+    report = run_sweep(sweep, tmp_path / "killed", workers=2, progress=False)
+    table = rows(report.results)
+    assert (tmp_path / dies_once).exists()  # it did kill its worker
+    assert (report.executed, report.ok, report.errors) == (20, 19, 1)
+    assert table[dies_always]["status"] == "error"
+    assert table[dies_always]["error"] == (
+        f"worker died: its process exited while running it, {1 + runner.RETRIES} times")
+    expected = {k: v for k, v in expected.items() if k != dies_always}
+    del table[dies_always]
+    assert table == expected  # the run retried after its worker died included
+
+
+def test_results_table_widens_and_drops_a_half_written_line(tmp_path):
+    path = tmp_path / "results.csv"
+    table = ResultsTable(path, ["a"])
+    table.append({"run_id": "r1", "a": 1.0, "status": "error", "error": "bad, really"})
+    table.append({"run_id": "r2", "a": 0.1 + 0.2, "status": "ok", "error": "",
+                  "peak_x_N": 3.5, "first_injury": "", "risk_ais2": 0.25})
+    table.close()
+    with open(path, "a") as fh:
+        fh.write("r3,2.0,ok,,4.")  # a sweep killed while writing its last row
+    again = ResultsTable(path, ["a"])
+    assert again.done == {"r1", "r2"}
+    again.close()
+    written = rows(path)
+    assert list(written["r1"]) == ["run_id", "a", "status", "error", "peak_x_N",
+                                   "first_injury", "risk_ais2"]
+    assert written["r1"]["error"] == "bad, really" and written["r1"]["peak_x_N"] == ""
+    assert float(written["r2"]["a"]) == 0.1 + 0.2  # repr: the float comes back bit for bit
+
+
+def test_parquet_beside_the_csv_when_pyarrow_is_installed(reference, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    sweep, expected = reference
+    report = run_sweep(sweep, tmp_path / "pq", workers=0, progress=False)
+    table = pq.read_table(report.parquet).to_pydict()
+    assert sorted(table["run_id"]) == sorted(expected)
+    first = min(expected)
+    assert table["peak_tibia_compression_N"][table["run_id"].index(first)] == float(
+        expected[first]["peak_tibia_compression_N"])
+
+
+def test_run_point_records_an_unknown_model_path_as_its_error(short_base):
+    from legsim.model.loader import read_toml
+
+    job = Job("x1", ("model_overrides.joints.knee.nothing",), (1.0,), read_toml(short_base),
+              None)
+    row = run_point(job)
+    assert row["status"] == "error" and "joints.knee.nothing" in row["error"]
+
+
+def test_cli_sweep_bad_input_is_one_line_exit_2_nothing_written(sweep_file, tmp_path, capsys):
+    bad = sweep_file('design = "grid"\n[parameters]\n"knee.initial_flexon_deg" = [1.0]\n')
+    out = tmp_path / "never"
+    assert cli.main(["sweep", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "knee.initial_flexon_deg" in err
+    good = sweep_file('design = "grid"\n[parameters]\n"knee.initial_flexion_deg" = [1.0]\n',
+                      name="good.toml")
+    assert cli.main(["sweep", str(good), "--out", str(out), "--workers", "-2"]) == 2
+    assert not out.exists()
+    assert cli.main(["sweep", str(good), "--out", str(out), "--workers", "0"]) == 0
+    assert "1 runs (0 already done): 1 ok" in capsys.readouterr().out
+
+
+def test_a_killed_dask_worker_loses_nothing(reference, tmp_path, monkeypatch):
+    """On Dask the scheduler reruns a run whose worker died; past allowed-failures it is
+    marked. Worker processes (processes=True) read the hook's variables at their start."""
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    sweep, expected = reference
+    dies_once, dies_always = sorted(expected)[5], sorted(expected)[17]
+    monkeypatch.setenv(worker.TEST_KILL_ENV, f"{dies_once}:once,{dies_always}")
+    monkeypatch.setenv(worker.TEST_KILL_ONCE_ENV, str(tmp_path))
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                     dashboard_address=None) as cluster:
+        report = run_sweep(sweep, tmp_path / "dask", scheduler=cluster.scheduler_address,
+                           progress=False)
+    table = rows(report.results)
+    assert (tmp_path / dies_once).exists()
+    assert (report.executed, report.ok, report.errors) == (20, 19, 1)
+    assert table.pop(dies_always)["error"].startswith("worker died: Dask gave up")
+    assert table == {k: v for k, v in expected.items() if k != dies_always}
