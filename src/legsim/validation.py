@@ -60,6 +60,13 @@ def check_condition(condition: str, result: Result, injuries=()) -> list[Check]:
     achilles_peak, achilles_t = float(achilles[i_ach]), float(t[i_ach])
     _, soleus_maxwell = _after(result, "soleus_maxwell_N")
     share = float(soleus_maxwell[i_ach] / achilles_peak) if achilles_peak > 0 else float("nan")
+    # the cadaver Achilles channel was referenced to its pre-impact level (paper, Fig. 7): the
+    # share of the rise above that level is reported beside the judged absolute share
+    achilles_preload = metrics.preload_level(t_all, result["achilles_tension_N"])
+    maxwell_preload = metrics.preload_level(t_all, result["soleus_maxwell_N"])
+    rise = achilles_peak - achilles_preload
+    rise_share = float((soleus_maxwell[i_ach] - maxwell_preload) / rise) if rise > 0 else \
+        float("nan")
     _, gastrocnemius = _after(result, "gastrocnemius_tension_N")
     _, fibula = _after(result, "fibula_compression_N")
     i_tib = int(np.argmax(tibia_after))
@@ -86,6 +93,7 @@ def check_condition(condition: str, result: Result, injuries=()) -> list[Check]:
               ">= 2 ms apart", abs(achilles_t - tibia_peak_t) >= 2e-3, "ms"),
         Check("Achilles share from the soleus Maxwell element", 100 * share, ">= 95 %",
               share >= 0.95, "%"),
+        Check("  of its rise above the pre-impact level", 100 * rise_share, "reported", None, "%"),
         Check("peak gastrocnemius tension", float(np.max(gastrocnemius)), "< 10 N",
               float(np.max(gastrocnemius)) < 10.0, "N"),
         Check("fibula share of axial load at tibia peak", fibula_share, "reported", None),

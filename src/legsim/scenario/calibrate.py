@@ -84,9 +84,12 @@ def fit_pulse(model, base: dict, peak_n: float, rate: float, rise_ms: float):
     """Velocity and stroke of the pulse for the peak force and onset rate."""
     prepared = prepare(model, scenario_from_dict(base))
 
+    def stroke_of(x):  # the stroke is the two ramps (V x rise) plus a free hold distance
+        return math.exp(x[0]) * rise_ms + math.exp(x[1])
+
     def measure(x):
-        v, stroke = math.exp(x[0]), math.exp(x[1])
-        pulse = {"velocity_m_s": v, "rise_ms": rise_ms, "stroke_mm": max(stroke, v * rise_ms)}
+        v = math.exp(x[0])
+        pulse = {"velocity_m_s": v, "rise_ms": rise_ms, "stroke_mm": stroke_of(x)}
         data = _with(base, footplate__pulse=pulse)
         return plate_measures(simulate(model, scenario_from_dict(data), prepared))
 
@@ -94,12 +97,18 @@ def fit_pulse(model, base: dict, peak_n: float, rate: float, rise_ms: float):
         got_peak, got_rate = measure(x)
         return [got_peak / peak_n - 1.0, got_rate / rate - 1.0]
 
-    x0 = [math.log(2.0), math.log(8.0)]
-    fit = least_squares(residual, x0, bounds=([math.log(0.2), math.log(1.0)],
-                                              [math.log(8.0), math.log(80.0)]),
+    # a coarse scan first: the response is not smooth everywhere (contact onset, bottoming)
+    grid = [(math.log(v), math.log(hold)) for v in (0.8, 1.2, 1.6, 2.0, 2.5)
+            for hold in (1.0, 2.5, 5.0, 8.0)]
+    scores = [np.sum(np.square(residual(x))) for x in grid]
+    x0 = grid[int(np.argmin(scores))]
+    fit = least_squares(residual, x0, bounds=([math.log(0.2), math.log(0.01)],
+                                              [math.log(8.0), math.log(70.0)]),
                         diff_step=0.02, xtol=1e-4, ftol=1e-4, max_nfev=40)
-    v, stroke = math.exp(fit.x[0]), math.exp(fit.x[1])
-    return round(v, 4), round(max(stroke, v * rise_ms), 3), fit.fun
+    v, stroke = math.exp(fit.x[0]), stroke_of(fit.x)
+    v = round(v, 4)
+    stroke = math.ceil(max(stroke, v * rise_ms) * 1e3) / 1e3  # rounded up: the ramps must fit
+    return v, stroke, fit.fun
 
 
 def calibrate(name: str):

@@ -1,0 +1,122 @@
+"""The plantar-impact experiment: phases, preload, energy, convergence, footplate roll."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+import legsim
+from legsim.channels import metrics
+from legsim.model.loader import model_from_dict, read_toml
+from legsim.scenario import builtin
+from legsim.scenario.run import HIP_KNEE, prepare, simulate
+from legsim.scenario.schema import scenario_from_dict
+
+
+@pytest.fixture(scope="module")
+def condition_a(model):
+    return simulate(model, builtin.load("low-force-dorsiflexed"))
+
+
+def _event(result, fragment):
+    return next(e.time_s for e in result.events if fragment in e.what)
+
+
+def test_phases_come_in_order(condition_a):
+    r = condition_a
+    start = _event(r, "positioning start")
+    contact = _event(r, "heel and ball contact")
+    unlocked = _event(r, "hip and knee unlocked")
+    locked = _event(r, "harness mass locked")
+    intrusion = _event(r, "intrusion start")
+    assert start == pytest.approx(-0.7)
+    assert start < contact <= unlocked < locked < intrusion
+    assert contact < 0.0 and locked == pytest.approx(-0.01, abs=1e-9)
+    assert intrusion == pytest.approx(0.0, abs=1e-9)
+
+
+def test_hip_and_knee_are_unlocked_after_contact(model, condition_a):
+    prepared = prepare(model, builtin.load("low-force-dorsiflexed"))
+    engine = prepared.engine
+    contact = _event(condition_a, "heel and ball contact")
+    times = engine.stacked("time")
+    active = engine.stacked("eq_active")
+    locks = [engine.built.dofs[name].lock for name in HIP_KNEE]
+    assert np.all(active[times < contact - 1e-4][:, locks] == 1)
+    assert np.all(active[times > contact + 1e-4][:, locks] == 0)
+
+
+def test_tibia_preload_is_half_body_weight(condition_a):
+    r = condition_a
+    preload = metrics.preload_level(r.time_s, r["tibia_compression_N"])
+    assert preload == pytest.approx(350.0, abs=25.0)
+    # and the foot sits on heel and ball: both carry load at t = 0
+    i0 = int(np.argmin(np.abs(r.time_s)))
+    assert r["heel_contact_N"][i0] > 50.0
+    assert r["mt1_contact_N"][i0] + r["mt5_contact_N"][i0] > 20.0
+
+
+def test_energy_balance_closes_with_every_dissipative_element_on(condition_a):
+    assert condition_a.solver["energy_error"] < 0.01
+
+
+def test_gastrocnemius_stays_slack_with_the_knee_flexed(condition_a):
+    # the paper: the knee is flexed, so intrusion compresses the passive gastrocnemius
+    assert np.max(condition_a["gastrocnemius_tension_N"]) < 10.0
+
+
+def _dissipation_free(model_data):
+    d = copy.deepcopy(model_data)
+    for joint in d["joints"].values():
+        for r in joint.get("restraints", {}).values():
+            r.pop("damping", None)
+    for belt in list(d["ligaments"].values()) + list(d["muscles"].values()):
+        belt.pop("damping", None)
+        belt.pop("maxwell", None)
+    for table in ("plane_contacts", "ellipsoid_contacts"):
+        for c in d[table].values():
+            ch = c["characteristic"]
+            for key in ("unloading_slope", "elastic_limit", "damping", "damping_ramp"):
+                ch.pop(key, None)
+            if "friction" in ch:
+                ch["friction"]["value"] = 0.0
+    return model_from_dict(d, label="dissipation-free")
+
+
+def test_energy_is_conserved_without_dissipation(model_data):
+    """Damping, hysteresis, Maxwell dampers and friction off: the balance closes to 0.5 %."""
+    model = _dissipation_free(model_data)
+    data = read_toml(builtin.path("low-force-dorsiflexed"))
+    data["duration_ms"] = 20.0
+    data["footplate"]["friction"] = 0.0
+    result = simulate(model, scenario_from_dict(data))
+    assert result.solver["energy_error"] < 0.005
+    assert np.max(result["element_dissipated_energy_J"]) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_halving_the_step_changes_the_tibia_peak_little(model):
+    peaks = []
+    for dt in (1e-5, 5e-6):
+        data = read_toml(builtin.path("low-force-dorsiflexed"))
+        data["duration_ms"] = 15.0
+        data["solver"] = {"time_step_s": dt}
+        r = simulate(model, scenario_from_dict(data))
+        keep = r.time_s >= 0
+        peaks.append(metrics.peak(r.time_s[keep], r["tibia_compression_N"][keep]))
+    (f1, t1), (f2, t2) = peaks
+    assert abs(f1 - f2) / f2 < 0.01
+    assert abs(t1 - t2) < 1e-4
+
+
+@pytest.mark.parametrize("roll_deg, sign", [(15.0, 1.0), (-15.0, -1.0)])
+def test_footplate_roll_inverts_or_everts_the_foot(model, roll_deg, sign):
+    """+ rotation_x_deg inverts the conformed foot, - everts it (validation.md)."""
+    data = read_toml(builtin.path("low-force-dorsiflexed"))
+    data["duration_ms"] = 0.2
+    data["footplate"]["rotation_x_deg"] = roll_deg
+    r = simulate(model, scenario_from_dict(data))
+    inversion = (metrics.preload_level(r.time_s, r["ankle_inversion_deg"])
+                 + metrics.preload_level(r.time_s, r["subtalar_inversion_deg"]))
+    assert sign * inversion > 2.0, f"inversion at t = 0: {inversion:.2f} deg"
