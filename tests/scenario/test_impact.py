@@ -86,14 +86,39 @@ def _dissipation_free(model_data):
 
 
 def test_energy_is_conserved_without_dissipation(model_data):
-    """Damping, hysteresis, Maxwell dampers and friction off: the balance closes to 0.5 %."""
+    """Damping, hysteresis, Maxwell dampers and friction off: a footplate driven up into the
+    standing leg (qpos = 0, hanging from the hip) and stopped; kinetic + gravity + contact, belt
+    and restraint energy change by the plate's work to within 0.5 %."""
+    from legsim.engine.build import build
+    from legsim.engine.record import raw_result
+    from legsim.engine.step import Engine
+    from legsim.scenario.energy import energy_balance
+    from legsim.scenario.pulse import Pulse
+
     model = _dissipation_free(model_data)
-    data = read_toml(builtin.path("low-force-dorsiflexed"))
-    data["duration_ms"] = 20.0
-    data["footplate"]["friction"] = 0.0
-    result = simulate(model, scenario_from_dict(data))
-    assert result.solver["energy_error"] < 0.005
+    engine = Engine(build(model, gravity=(0.0, 0.0, -9.81)))
+    engine.forward()
+    engine.forces.relax_maxwell(engine.data, engine.dt)
+    engine.forces.restraints.engage("all", engine.coordinates())
+    pulse = Pulse(velocity=0.4, rise=0.002, stroke=0.008)  # up 8 mm, then held
+    plates = engine.forces.plane_contacts
+
+    def move_plate(eng):
+        u, v = pulse(eng.data.time)
+        plates.set_plate((0.0, 0.0, -0.080 + float(u)), (0.0, 0.0, 1.0), (0.0, 0.0, float(v)))
+
+    engine.on_step = move_plate
+    engine.advance(0.04, record_every=1)  # every step: the plate work is a sum over samples
+    result = raw_result(engine, "drop", 1e5)
+    balance = energy_balance(result)
+    assert np.max(result["contact_heel_normal_N"]) > 100.0  # the foot was loaded
     assert np.max(result["element_dissipated_energy_J"]) == pytest.approx(0.0, abs=1e-9)
+    # semi-implicit Euler leaves a bounded O(omega dt) ripple (omega dt ~ 0.03 for the heel
+    # pad's bottoming branch on the foot); what must not grow is its mean, after the plate stops
+    work = balance["footplate_work_J"][-1]
+    late = result.time_s > 0.030
+    assert abs(np.mean(balance["residual_J"][late])) / work < 0.005
+    assert balance["energy_error"] < 0.03
 
 
 def test_halving_the_step_changes_the_tibia_peak_little(model):

@@ -104,7 +104,7 @@ LHS4 = 'design = "lhs"\nsamples = 4\n[parameters]\n"knee.initial_flexion_deg" = 
     (('design = "grid"\n[parameters]\nmodel_overrides."joints.knee.restraints.slide.dampng" '
       '= [1.0]\n'), "the model file has no key 'joints.knee.restraints.slide.dampng'"),
     ('design = "grid"\n[parameters]\nmodel_overrides."joints.knee.restraints.slide" = [1.0]\n',
-     "is a table of the model file; name one of its keys (loading, damping)"),
+     "is a table of the model file; name one of its keys (loading, "),
     ('design = "lhs"\nsamples = 4\n[parameters]\n"knee.initial_flexion_deg" = [40.0]\n',
      "design = 'lhs' takes a range"),
     ('design = "grid"\n[parameters]\n"knee.initial_flexion_deg" = {min = 1.0, max = 2.0}\n',

@@ -80,12 +80,36 @@ def test_rerun_recomputes_only_the_deleted_rows(reference, tmp_path, monkeypatch
         writer.writerows(expected[i] for i in kept)
     calls = []
     simulate = worker.simulate
-    monkeypatch.setattr(worker, "simulate", lambda *a: calls.append(1) or simulate(*a))
+    monkeypatch.setattr(worker, "simulate",
+                        lambda *a, **k: calls.append(1) or simulate(*a, **k))
     report = run_sweep(sweep, out, workers=0, progress=False)
     assert (len(calls), report.executed, report.skipped) == (10, 10, 10)
     assert rows(out / "results.csv") == expected
     again = run_sweep(sweep, out, workers=0, progress=False)
     assert (len(calls), again.executed, again.skipped) == (10, 0, 20)
+
+
+def test_points_differing_in_duration_share_one_positioning(sweep_file, tmp_path,
+                                                           monkeypatch):
+    """A worker reuses a positioned leg for points that differ only in pulse or duration; the
+    rows are bit for bit those of a fresh positioning per point."""
+    sweep = sweep_file("""
+        design = "grid"
+        [parameters]
+        "knee.initial_flexion_deg" = [40.0, 60.0]
+        duration_ms = [11.0, 12.0]
+        """)
+    prepared = []
+    prepare = worker.prepare
+    monkeypatch.setattr(worker, "prepare", lambda *a: prepared.append(1) or prepare(*a))
+    monkeypatch.setattr(worker, "_positioned", [])
+    shared = rows(run_sweep(sweep, tmp_path / "shared", workers=0, progress=False).results)
+    assert len(prepared) == 2  # one per knee angle
+    monkeypatch.setattr(worker, "POSITIONINGS_KEPT", 0)
+    monkeypatch.setattr(worker, "_positioned", [])
+    fresh = rows(run_sweep(sweep, tmp_path / "fresh", workers=0, progress=False).results)
+    assert len(prepared) == 2 + 4
+    assert shared == fresh
 
 
 def test_invalid_points_are_recorded_and_the_rest_finish(sweep_file, tmp_path):
@@ -183,16 +207,22 @@ def test_cli_sweep_bad_input_is_one_line_exit_2_nothing_written(sweep_file, tmp_
 
 
 def test_a_killed_dask_worker_loses_nothing(reference, tmp_path, monkeypatch):
-    """On Dask the scheduler reruns a run whose worker died; past allowed-failures it is
-    marked. Worker processes (processes=True) read the hook's variables at their start."""
+    """On Dask a run whose worker died is run again; one that always kills its worker is
+    marked. Worker processes (processes=True) read the hook's variables when they start.
+    allowed-failures 0: the scheduler gives up at the first death, so legsim's own resubmission
+    is what retries; worker-saturation 1.0: no run waits on a worker that may die."""
     distributed = pytest.importorskip("distributed")
     import dask
+
+    from legsim.sweep.cluster import RESUBMITS
 
     sweep, expected = reference
     dies_once, dies_always = sorted(expected)[5], sorted(expected)[17]
     monkeypatch.setenv(worker.TEST_KILL_ENV, f"{dies_once}:once,{dies_always}")
     monkeypatch.setenv(worker.TEST_KILL_ONCE_ENV, str(tmp_path))
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}), \
+    settings = {"distributed.scheduler.allowed-failures": 0,
+                "distributed.scheduler.worker-saturation": 1.0}
+    with dask.config.set(settings), \
             distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                      dashboard_address=None) as cluster:
         report = run_sweep(sweep, tmp_path / "dask", scheduler=cluster.scheduler_address,
@@ -200,5 +230,6 @@ def test_a_killed_dask_worker_loses_nothing(reference, tmp_path, monkeypatch):
     table = rows(report.results)
     assert (tmp_path / dies_once).exists()
     assert (report.executed, report.ok, report.errors) == (20, 19, 1)
-    assert table.pop(dies_always)["error"].startswith("worker died: Dask gave up")
+    assert table.pop(dies_always)["error"].startswith(
+        f"worker died: Dask gave up {1 + RESUBMITS} times")
     assert table == {k: v for k, v in expected.items() if k != dies_always}

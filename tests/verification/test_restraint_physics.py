@@ -75,7 +75,7 @@ def _single_restraint(law_table, slope, limit, damping=0.0):
     k = pool.add(*law_table)
     law_x, law_y, law_n = pool.arrays()
     i_par = np.array([[rst.SCALAR, 0, 0, k]], dtype=np.int64)
-    f_par = np.array([[0.0, damping, slope, limit]])
+    f_par = np.array([[0.0, damping, slope, limit, 1.0]])  # neutral, damping, slope, limit, engaged
     return law_x, law_y, law_n, i_par, f_par
 
 

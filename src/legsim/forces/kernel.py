@@ -37,6 +37,27 @@ STATUS_STRIDE = 1_000_000
 FAMILIES = ("restraint", "belt", "plane_contact", "ellipsoid_contact", "rig")
 FAMILY_RESTRAINT, FAMILY_BELT, FAMILY_PLANE, FAMILY_PAIR, FAMILY_RIG = 1, 2, 3, 4, 5
 
+#: the kernel's array arguments after (time, dt, with_energy), as ``ForceSystem.arguments``
+#: returns them; compiled callers pick arrays out of that tuple by these positions
+KERNEL_ARGUMENTS = (
+    "qpos", "qvel", "xpos", "xmat", "xipos", "cvel", "subtree_com", "rootid",
+    "law_x", "law_y", "law_n",
+    "r_i", "r_f", "r_state", "r_next", "r_out",
+    "b_i", "b_f", "b_points", "b_state", "b_next", "b_out",
+    "plate", "p_i", "p_f", "p_shapes", "p_state", "p_next", "p_out", "p_work",
+    "e_i", "e_f", "e_shapes", "e_state", "e_next", "e_out", "e_work",
+    "g_i", "g_f", "g_state", "g_next", "g_out",
+    "qfrc", "xfrc")
+_POSITION = {name: i for i, name in enumerate(KERNEL_ARGUMENTS)}
+ARG_QPOS, ARG_QVEL, ARG_XPOS = _POSITION["qpos"], _POSITION["qvel"], _POSITION["xpos"]
+ARG_PLATE, ARG_RIG_F = _POSITION["plate"], _POSITION["g_f"]
+# each family's state, trial state and outputs, in FAMILIES order
+ARG_R_STATE, ARG_R_NEXT, ARG_R_OUT = _POSITION["r_state"], _POSITION["r_next"], _POSITION["r_out"]
+ARG_B_STATE, ARG_B_NEXT, ARG_B_OUT = _POSITION["b_state"], _POSITION["b_next"], _POSITION["b_out"]
+ARG_P_STATE, ARG_P_NEXT, ARG_P_OUT = _POSITION["p_state"], _POSITION["p_next"], _POSITION["p_out"]
+ARG_E_STATE, ARG_E_NEXT, ARG_E_OUT = _POSITION["e_state"], _POSITION["e_next"], _POSITION["e_out"]
+ARG_G_STATE, ARG_G_NEXT, ARG_G_OUT = _POSITION["g_state"], _POSITION["g_next"], _POSITION["g_out"]
+
 
 @numba.njit(cache=True)
 def evaluate_forces(time, dt, with_energy, qpos, qvel, xpos, xmat, xipos, cvel, subtree_com,
@@ -73,6 +94,24 @@ def evaluate_forces(time, dt, with_energy, qpos, qvel, xpos, xmat, xipos, cvel, 
     return 0
 
 
+@numba.njit(cache=True)
+def _accept(state, next_state):
+    for r in range(state.shape[0]):
+        for c in range(state.shape[1]):
+            state[r, c] = next_state[r, c]
+
+
+@numba.njit(cache=True)
+def commit_states(args):
+    """Accept the trial states of every family (compiled ``ForceSystem.commit``); ``args`` is
+    the tuple of :meth:`ForceSystem.arguments`."""
+    _accept(args[ARG_R_STATE], args[ARG_R_NEXT])
+    _accept(args[ARG_B_STATE], args[ARG_B_NEXT])
+    _accept(args[ARG_P_STATE], args[ARG_P_NEXT])
+    _accept(args[ARG_E_STATE], args[ARG_E_NEXT])
+    _accept(args[ARG_G_STATE], args[ARG_G_NEXT])
+
+
 class ForceSystem:
     """All force elements of a built model, ready for the step loop."""
 
@@ -101,6 +140,12 @@ class ForceSystem:
         """(name, table) of each family, in kernel order."""
         return list(zip(FAMILIES, (self.restraints, self.belts, self.plane_contacts,
                                    self.ellipsoid_contacts, self.rig)))
+
+    def arguments(self, data) -> tuple:
+        """The kernel's array arguments (``KERNEL_ARGUMENTS``) for one MjData."""
+        if self._args is None or self._data is not data:
+            self.bind(data)
+        return self._args
 
     def bind(self, data):
         """Fix the argument list for one MjData (its arrays keep their addresses)."""

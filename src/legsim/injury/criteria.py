@@ -9,6 +9,13 @@ Load-cell criteria read the raw bracket channels (``<cell>_force_z_N``, ``<cell>
 ``<cell>_moment_y_Nm``: section loads in the bracket frame, z along the bone toward proximal, so
 compression is a negative Fz) and filter them at the criterion's CFC (600 for the tibia, as the
 Tibia Index prescribes) before combining them, since J211 filters before any computation.
+
+Fractures are flags only: a failed bone criterion never releases a bracket or changes the run.
+The paper predicts fracture by comparing element forces with published failure values, and
+that is what is reproduced here. Releasing a bracket at the first fracture would make every
+later number (other bones, ligaments, risks) depend on a post-fracture model nobody has
+validated. Ruptures of belts (ligaments, the Achilles group) do act inside the simulation: the
+element carries zero from then on (:mod:`legsim.forces.belt`), and the run records the event.
 """
 
 from __future__ import annotations

@@ -1,11 +1,12 @@
 """Sweeps and sensitivity studies: many runs of one scenario with changed keys.
 
-``design`` reads a sweep file and lists its run points, ``runner`` executes them on a process
-pool or a Dask cluster into one results table, ``sensitivity`` ranks the uncertain tissue
-parameters of the model file with SALib.
+In the order data flows: ``design`` reads a sweep file into a plan of run points (``paths``
+checks and sets the dotted keys), ``runner`` executes them on a local process pool or on Dask
+(``cluster``), one point per ``worker`` call, into one streamed ``table``; ``sensitivity`` ranks
+the model file's ``uncertain`` tissue parameters with SALib, running its points as a sweep.
 """
 
-from legsim.sweep.design import Plan, SweepError, load_sweep
-from legsim.sweep.runner import run_sweep
+from legsim.sweep.design import Plan, SweepError, load_sweep, make_plan
+from legsim.sweep.runner import SweepReport, run_sweep
 
-__all__ = ["Plan", "SweepError", "load_sweep", "run_sweep"]
+__all__ = ["Plan", "SweepError", "SweepReport", "load_sweep", "make_plan", "run_sweep"]

@@ -199,7 +199,9 @@ def make_plan(base: str, parameters: Sequence[str], rows, model: str | None = No
         raise SweepError(f"{label}: {exc}") from None
     digest = hashlib.sha1(json.dumps(scenario, sort_keys=True, default=str).encode())
     digest.update(model_file.read_bytes())
-    return Plan(label=label, scenario=scenario, model=None if model is None else str(model_file),
+    # absolute: a worker started elsewhere (a Dask node sharing the file system) finds it
+    return Plan(label=label, scenario=scenario,
+                model=None if model is None else str(model_file.resolve()),
                 parameters=tuple(parameters), rows=rows, fingerprint=digest.hexdigest())
 
 

@@ -102,8 +102,9 @@ def _outputs(x, ids, rows, columns, salib_problem, method, seed, notes) -> dict:
                       for i in ids])
         failed = int(np.isnan(y).sum())
         if failed:
-            notes.append(f"{name}: {failed} of {len(y)} runs gave no value (runs/results.csv "
-                         f"says why); {method} needs every run; skipped")
+            notes.append(f"{name}: {failed} of {len(y)} runs have no value (failed runs, or "
+                         f"a risk whose input channel is missing: see runs/results.csv); "
+                         f"{method} needs every run; skipped")
         elif np.ptp(y) <= 1e-9 * max(1.0, float(np.max(np.abs(y)))):  # rounding noise only
             notes.append(f"{name}: the same in every run ({y[0]:g}); nothing to rank")
         else:

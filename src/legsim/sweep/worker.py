@@ -1,8 +1,14 @@
 """What runs in a worker: one point of a sweep in, one flat row of the results table out.
 
-The model file is loaded once per worker process (a cache), so a worker pays for parsing and
-validating it on its first run only. A point that fails (a value the schema rejects, an
-unstable run) is returned as an error row, never raised, so the sweep goes on.
+A worker process keeps two caches, so a sweep pays for each only once per worker:
+
+* the model file, parsed and validated (one per model file);
+* the last few positioned legs (:func:`legsim.scenario.run.prepare`): points that differ only
+  in pulse, duration and name start from the same positioning, which is most of a built-in
+  run's cost (0.7 s simulated before t = 0). The result is bit for bit that of a full run.
+
+A point that fails (a value the schema rejects, an unstable run) is returned as an error row,
+never raised, so the sweep goes on.
 """
 
 from __future__ import annotations
@@ -14,9 +20,12 @@ from pathlib import Path
 
 from legsim.io.results import summary
 from legsim.model.loader import load_model
-from legsim.scenario.run import simulate
+from legsim.scenario.run import apply_overrides, prepare, simulate
 from legsim.scenario.schema import scenario_from_dict
 from legsim.sweep.paths import apply_point
+
+#: positioned legs kept per worker (each holds one engine, a few MB)
+POSITIONINGS_KEPT = 4
 
 #: TEST ONLY: comma-separated run ids whose worker exits with os._exit(1) after simulating, to
 #: test that a killed worker loses nothing. An id written ``<run_id>:once`` dies only on its
@@ -24,6 +33,7 @@ from legsim.sweep.paths import apply_point
 TEST_KILL_ENV = "LEGSIM_TEST_KILL_RUN_IDS"
 TEST_KILL_ONCE_ENV = "LEGSIM_TEST_KILL_ONCE_DIR"
 
+_positioned: list = []  # most recent first
 
 
 @dataclass(frozen=True)
@@ -37,13 +47,24 @@ class Job:
     model: str | None
 
 
-
 @functools.lru_cache(maxsize=4)
 def _model(path: str | None):
     return load_model(path)
 
 
+def _positioning(model, scenario):
+    """A kept positioning this scenario can start from, or a new one (then kept)."""
+    for prepared in _positioned:
+        if prepared.model is model and prepared.key(scenario) == prepared.key(prepared.scenario):
+            return prepared
+    prepared = prepare(model, scenario)
+    _positioned.insert(0, prepared)
+    del _positioned[POSITIONINGS_KEPT:]
+    return prepared
+
+
 def one_line(exc: BaseException) -> str:
+    """An exception as one line: its message, with the type unless it is an expected one."""
     known = isinstance(exc, ValueError) or type(exc).__name__ == "SimulationError"
     text = str(exc) if known else f"{type(exc).__name__}: {exc}"
     return " ".join(text.split()) or type(exc).__name__
@@ -63,15 +84,16 @@ def _test_kill_hook(run_id: str) -> None:
 def outputs(run_summary: dict) -> dict:
     """The table columns of a run summary: peaks, the first injury and the risks.
 
-    ``injuries`` and ``risk`` are read with ``get`` so that summaries without them (before the
-    injury module) give an empty ``first_injury`` and no risk columns.
+    ``injuries`` and ``risk`` are read with ``get``, so a summary without them gives an empty
+    ``first_injury`` and no risk columns. ``first_injury`` is the structure of the failed
+    criterion with the earliest first exceedance (``first_injury_time_s``, s).
     """
     row = {f"peak_{name}": peak["value"] for name, peak in run_summary["peaks"].items()}
-    injuries = run_summary.get("injuries") or []
-    first = min(injuries, key=lambda i: i.get("time_s", float("inf")), default=None)
+    injuries = [i for i in run_summary.get("injuries") or [] if i.get("time_s") is not None]
+    first = min(injuries, key=lambda i: i["time_s"], default=None)
     row["first_injury"] = "" if first is None else (first.get("structure")
                                                     or first.get("criterion") or "")
-    row["first_injury_time_s"] = None if first is None else first.get("time_s")
+    row["first_injury_time_s"] = None if first is None else first["time_s"]
     for name, risk in (run_summary.get("risk") or {}).items():
         if isinstance(risk, dict):
             row.update({f"risk_{name}_{k}": v for k, v in risk.items()})
@@ -86,13 +108,24 @@ def error_row(job: Job, message: str) -> dict:
             "status": "error", "error": message}
 
 
+def run_summary(model, scenario) -> dict:
+    """Simulate and evaluate injuries as ``legsim run`` does; the ``summary.json`` content."""
+    result = simulate(model, scenario, prepared=_positioning(model, scenario))
+    report = None
+    varied = apply_overrides(model, scenario)  # injury thresholds may be swept too
+    if varied.injury is not None:
+        from legsim.injury import evaluate_injuries, evaluate_risk, injury_summary
+
+        report = injury_summary(evaluate_injuries(result, varied.injury),
+                                evaluate_risk(result, varied.injury))
+    return summary(result, report)
+
+
 def run_point(job: Job) -> dict:
     """Run one point and return its row (never raises for a bad value or an unstable run)."""
     try:
         data = apply_point(job.scenario, job.parameters, job.values)
-        scenario = scenario_from_dict(data, label="scenario")
-        result = simulate(_model(job.model), scenario)
-        row = outputs(summary(result))
+        row = outputs(run_summary(_model(job.model), scenario_from_dict(data, label="scenario")))
     except Exception as exc:  # noqa: BLE001 - a failed run is a row; the sweep goes on
         return error_row(job, one_line(exc))
     _test_kill_hook(job.run_id)

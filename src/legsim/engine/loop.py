@@ -1,0 +1,225 @@
+"""The compiled step loop: many steps per call, no Python between them.
+
+One step, exactly as the plain loop in :mod:`legsim.engine.step` takes it::
+
+    mj_step1                          (libmujoco, called from compiled code)
+    prescribed footplate and rig loads for this step, if any
+    evaluate_forces                   every family, trial states (energies on recorded steps)
+    record the state                  on recorded steps, before mj_step2
+    mj_step2
+    commit_states                     the step is accepted: trial states become the states
+    record the sensors                mj_step2 computed them for the state at the step's start
+
+States advance only on accepted steps: a step whose kernel returns a non-zero status ends the
+call before ``mj_step2`` and before the commit, as in the plain loop.
+
+What a scenario changes during a run (the footplate, the rig load magnitudes) is computed ahead
+for a window of steps by the ``prescribe`` method of ``Engine.on_step`` (see
+:class:`~legsim.engine.step.Engine`) and applied here step by step. A ``stop`` callback is
+Python: with one, a call ends after each recorded step so that ``stop`` sees that snapshot.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from legsim.engine.native import as_pointer, borrowed, mj_step1, mj_step2
+from legsim.engine.recording import Segment, row_layout
+from legsim.forces.kernel import (
+    ARG_B_OUT,
+    ARG_E_OUT,
+    ARG_G_OUT,
+    ARG_P_OUT,
+    ARG_PLATE,
+    ARG_QPOS,
+    ARG_QVEL,
+    ARG_R_OUT,
+    ARG_RIG_F,
+    ARG_XPOS,
+    commit_states,
+    evaluate_forces,
+)
+from legsim.forces.rig_loads import MAGNITUDE
+
+#: steps prescribed (and, without a stop callback, taken) per call
+WINDOW = 4096
+#: status of a call that ended on a runaway or non-finite speed at a recorded step
+RUNAWAY = -1
+
+
+@numba.njit(cache=True)
+def _speeds_ok(qvel, limit):
+    for v in qvel:
+        if not abs(v) < limit:  # NaN fails too
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _record_state(rec, row, time, args, energy, xquat, eq_active):
+    rec[0][row] = time
+    rec[1][row] = args[ARG_QPOS]
+    rec[2][row] = args[ARG_QVEL]
+    rec[3][row] = energy
+    rec[4][row] = args[ARG_XPOS]
+    rec[5][row] = xquat
+    rec[6][row] = eq_active
+    rec[7][row] = args[ARG_R_OUT]
+    rec[8][row] = args[ARG_B_OUT]
+    rec[9][row] = args[ARG_P_OUT]
+    rec[10][row] = args[ARG_E_OUT]
+    rec[11][row] = args[ARG_G_OUT]
+    rec[12][row] = args[ARG_PLATE]
+
+
+@numba.njit(cache=True)
+def run_steps(model, data, steps, first_step, time, dt, record_every, stop_at_record,
+              runaway_speed, kernel_args, mj_arrays, plate_plan, rig_plan, prescribed,
+              record, row):
+    """Take up to ``steps`` steps of the engine whose MjModel/MjData live at ``model``/``data``.
+
+    Parameters
+    ----------
+    model, data : int
+        ``MjModel._address`` and ``MjData._address``.
+    steps, first_step : int
+        Steps to take; index of the first one in the current advance (for ``record_every``).
+    time, dt : float
+        ``d.time`` at the first step [s] and the time step [s].
+    record_every : int
+        Record the steps whose index is a multiple of it (0: none).
+    stop_at_record : bool
+        Return after the first recorded step (a Python ``stop`` callback looks at it).
+    runaway_speed : float
+        Largest |qvel| accepted at a recorded step [rad/s or m/s].
+    kernel_args : tuple
+        ``ForceSystem.arguments(data)``.
+    mj_arrays : tuple
+        ``(d.energy, d.xquat, d.eq_active, d.sensordata)``.
+    plate_plan, rig_plan : ndarray, shapes (steps, 9) and (steps, nrig)
+        Footplate (point, normal, velocity) and rig load magnitudes [N] of each step.
+    prescribed : bool
+        Apply the plans (False: the footplate and rig loads stay as they are).
+    record : tuple
+        The arrays of a recording segment, in ``recording.FIELDS`` order.
+    row : int
+        First free row of ``record``.
+
+    Returns
+    -------
+    (int, int, int, float)
+        Steps taken (accepted), status (0, a kernel status, or ``RUNAWAY``), the next free row,
+        and the time after the last step taken [s].
+    """
+    m, d = as_pointer(model), as_pointer(data)
+    args = borrowed(kernel_args)
+    energy, xquat, eq_active, sensordata = borrowed(mj_arrays)
+    rec = borrowed(record)
+    qvel, plate, rig_f = args[ARG_QVEL], args[ARG_PLATE], args[ARG_RIG_F]
+    for k in range(steps):
+        mj_step1(m, d)
+        if prescribed:
+            for c in range(plate.shape[0]):
+                plate[c] = plate_plan[k, c]
+            for r in range(rig_f.shape[0]):
+                rig_f[r, MAGNITUDE] = rig_plan[k, r]
+        recorded = record_every > 0 and (first_step + k) % record_every == 0
+        status = evaluate_forces(time, dt, recorded, *args)
+        if status != 0:
+            return k, status, row, time
+        if recorded:
+            _record_state(rec, row, time, args, energy, xquat, eq_active)
+        mj_step2(m, d)
+        commit_states(args)
+        time += dt
+        if recorded:
+            rec[13][row] = sensordata
+            row += 1
+            if not _speeds_ok(qvel, runaway_speed):
+                return k + 1, RUNAWAY, row, time
+            if stop_at_record:
+                return k + 1, 0, row, time
+    return steps, 0, row, time
+
+
+def _records_in(first: int, count: int, every: int) -> int:
+    """Recorded steps among steps first .. first + count - 1."""
+    return 0 if not every or count <= 0 else (first + count - 1) // every - (first - 1) // every
+
+
+class Prescription:
+    """The footplate and rig magnitudes of a window of steps, from ``on_step.prescribe``."""
+
+    def __init__(self, engine, size: int):
+        forces = engine.forces
+        self.engine, self.on_step = engine, engine.on_step
+        self.active = hasattr(engine.on_step, "prescribe")
+        rows = size if self.active else 1
+        self.plate = np.zeros((rows, forces.plane_contacts.plate.size))
+        self.rig = np.zeros((rows, forces.rig.f_par.shape[0]))
+        self.start, self.count = 0, 0  # step indices of the advance this window covers
+
+    def window(self, first: int, steps: int, last: int, time: float, dt: float):
+        """Plans for steps first .. first + steps - 1 (the first at ``time``), as views; a new
+        window is prescribed when needed, never beyond step ``last - 1`` of the advance."""
+        if not self.active:
+            return self.plate, self.rig
+        if not self.start <= first or first + steps > self.start + self.count:
+            count = min(self.plate.shape[0], last - first)
+            times = np.full(count, dt)
+            times[0] = time
+            np.add.accumulate(times, out=times)  # sequential sums, as MuJoCo advances d.time
+            forces = self.engine.forces
+            plate, rig = self.plate[:count], self.rig[:count]
+            plate[:] = forces.plane_contacts.plate
+            rig[:] = forces.rig.f_par[:, MAGNITUDE]
+            self.on_step.prescribe(self.engine, times, plate, rig)
+            self.start, self.count = first, count
+        offset = first - self.start
+        return self.plate[offset:offset + steps], self.rig[offset:offset + steps]
+
+
+def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
+    """Take ``n`` steps of ``engine`` in the compiled loop; True when ``stop`` ended them early.
+
+    Raises :class:`~legsim.engine.step.SimulationError` as the plain loop does.
+    """
+    from legsim.engine.step import RUNAWAY_SPEED, SimulationError
+
+    m, d, forces, dt = engine.mj, engine.data, engine.forces, engine.dt
+    forces.bind(d)  # tables may have been rebuilt since the last advance (a deep copy)
+    kernel_args = forces.arguments(d)
+    mj_arrays = (d.energy, d.xquat, d.eq_active, d.sensordata)
+    layout = row_layout(d, forces)
+    plans = Prescription(engine, min(n, WINDOW))
+    idle = Segment(layout, 0)  # the record arrays of calls that record nothing
+    pause = stop is not None and record_every > 0
+    done = 0
+    while done < n:
+        steps = min(WINDOW, n - done)
+        if pause:  # up to and including the next recorded step
+            steps = min(steps, (-done) % record_every + 1)
+        rows = _records_in(done, steps, record_every)
+        segment = engine.snapshots.room(layout, rows) if rows else idle
+        plate_plan, rig_plan = plans.window(done, steps, n, d.time, dt)
+        first_row = segment.used
+        taken, status, segment.used, time = run_steps(
+            m._address, d._address, steps, done, d.time, dt, record_every, pause,
+            RUNAWAY_SPEED, kernel_args, mj_arrays, plate_plan, rig_plan, plans.active,
+            segment.fields(), segment.used)
+        done += taken
+        engine.steps += taken
+        if time != d.time:
+            raise RuntimeError(f"the compiled loop's clock ({time!r} s) left MuJoCo's "
+                               f"({d.time!r} s)")
+        if status > 0:
+            raise SimulationError(f"t = {d.time:.6f} s: {forces.describe_status(status)}")
+        if status == RUNAWAY:
+            engine._check(d.qvel)
+        if engine.progress is not None:
+            for t in segment.arrays["time"][first_row:segment.used]:
+                engine.progress(float(t))
+        if pause and segment.used > first_row and stop(engine):
+            return True
+    return False

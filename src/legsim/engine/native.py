@@ -1,0 +1,99 @@
+"""What the compiled step loop needs from outside numba: MuJoCo's step functions and borrowed arrays.
+
+``mj_step1`` and ``mj_step2`` are libmujoco's own functions, declared to numba as external
+symbols (``legsim_mj_step1``, ``legsim_mj_step2``) that are registered with LLVM when this
+module is imported. Compiled code calls them by name rather than by a baked-in address, so the
+functions that call them can be cached on disk and loaded in the next process. They take the
+addresses of an ``MjModel`` and an ``MjData`` (``m._address``, ``d._address``), which must
+belong to the same libmujoco as the Python bindings (checked here: same file).
+
+``borrowed(arrays)`` returns the same arrays (one, or a tuple) without numba's reference count:
+inside a compiled function that holds the originals for its whole run, this removes the atomic
+increments and decrements that every array hand-over between compiled functions otherwise costs
+(two thirds of the force kernel's time, measured).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+
+import llvmlite.binding as llvm
+import mujoco
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+#: numba signature of mj_step1 / mj_step2: void(const mjModel*, mjData*)
+_STEP_SIGNATURE = types.void(types.voidptr, types.voidptr)
+
+
+def _libmujoco() -> ctypes.CDLL:
+    """The libmujoco the ``mujoco`` bindings load (dlopen returns the loaded instance)."""
+    folder = os.path.dirname(mujoco.__file__)
+    found = sorted(glob.glob(os.path.join(folder, "libmujoco.so*"))
+                   + glob.glob(os.path.join(folder, "libmujoco*.dylib"))
+                   + glob.glob(os.path.join(folder, "mujoco.dll")))
+    if not found:
+        raise ImportError(f"no libmujoco beside the mujoco bindings in {folder}")
+    return ctypes.CDLL(os.path.realpath(found[0]))
+
+
+def _register(lib: ctypes.CDLL) -> None:
+    for name in ("mj_step1", "mj_step2"):
+        address = ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
+        llvm.add_symbol(f"legsim_{name}", address)
+
+
+_register(_libmujoco())
+
+mj_step1 = types.ExternalFunction("legsim_mj_step1", _STEP_SIGNATURE)
+mj_step2 = types.ExternalFunction("legsim_mj_step2", _STEP_SIGNATURE)
+
+
+@intrinsic
+def as_pointer(typingctx, address):
+    """An integer address (``m._address``) as a ``void*`` for the MuJoCo functions."""
+    if not isinstance(address, types.Integer):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+
+    return types.voidptr(address), codegen
+
+
+def _borrow_array(context, builder, array_type, value):
+    # same data, shape and strides; no meminfo (nothing to count) and no parent object
+    source = context.make_array(array_type)(context, builder, value=value)
+    view = context.make_array(array_type)(context, builder)
+    for field in ("nitems", "itemsize", "data", "shape", "strides"):
+        setattr(view, field, getattr(source, field))
+    view.meminfo = cgutils.get_null_value(view.meminfo.type)
+    view.parent = cgutils.get_null_value(view.parent.type)
+    return view._getvalue()
+
+
+@intrinsic
+def borrowed(typingctx, value):
+    """The same array, or tuple of arrays (other items pass through), without reference counts.
+
+    Only for arrays that the calling compiled function's caller keeps alive for the whole call.
+    """
+    if isinstance(value, types.Array):
+        def codegen(context, builder, sig, args):
+            return _borrow_array(context, builder, sig.args[0], args[0])
+        return value(value), codegen
+    if isinstance(value, types.BaseTuple) and all(
+            isinstance(t, (types.Array, types.Number, types.Boolean)) for t in value):
+        def codegen(context, builder, sig, args):
+            out = args[0]
+            for i, item_type in enumerate(sig.args[0]):
+                if isinstance(item_type, types.Array):
+                    item = builder.extract_value(args[0], i)
+                    out = builder.insert_value(
+                        out, _borrow_array(context, builder, item_type, item), i)
+            return out
+        return value(value), codegen
+    return None

@@ -1,0 +1,166 @@
+"""The ``legsim injury-curve SCENARIO --scale 0.5:3:11`` command's work, outside ``cli.py``.
+
+It sits at the command layer because it joins the severity study (:mod:`legsim.injury.severity`),
+its files and its figure (:mod:`legsim.plots.injury`). Outputs, all or nothing (written into a
+hidden sibling folder renamed into place when complete, as :func:`legsim.io.results.
+write_outputs` does)::
+
+    OUT/injury_curve.csv    one row per run and criterion or risk function, SI units
+    OUT/injury_curve.png    margins and risks against peak footplate force
+    OUT/injury_curve.txt    the printed table
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from legsim.injury.severity import InjuryCurve, injury_curve, parse_scale_spec
+from legsim.model.injury import CONFIDENCE_ORDER
+from legsim.model.loader import load_model
+from legsim.scenario import builtin
+
+__all__ = ["CSV_COLUMNS", "curve_rows", "curve_table", "run_injury_curve", "write_curve_csv"]
+
+CSV_COLUMNS = ("scale", "footplate_force_peak_N", "kind", "name", "structure", "peak",
+               "threshold", "unit", "margin", "failed", "time_s", "probability", "confidence")
+
+
+def _weakest(labels) -> str:
+    known = [c.value for c in CONFIDENCE_ORDER]
+    ranked = [label for label in labels if label in known]
+    return max(ranked, key=known.index) if ranked else "-"
+
+
+def curve_rows(curve: InjuryCurve) -> list[dict]:
+    """The study as rows: per run, one per criterion (``kind`` "criterion") and one per risk
+    function (``kind`` "risk"); SI units (N, N m, 1, s); None where a value does not apply."""
+    rows = []
+    for p in curve.points:
+        common = {"scale": p.scale, "footplate_force_peak_N": p.footplate_force_N}
+        for j in p.injuries:
+            rows.append({**common, "kind": "criterion", "name": j.criterion,
+                         "structure": j.structure, "peak": j.peak, "threshold": j.threshold,
+                         "unit": j.unit, "margin": j.margin, "failed": j.failed,
+                         "time_s": j.time_s, "probability": None, "confidence": j.confidence})
+        for name, probability in p.risk.items():
+            rows.append({**common, "kind": "risk", "name": name, "structure": None,
+                         "peak": None, "threshold": None, "unit": None, "margin": None,
+                         "failed": None, "time_s": None, "probability": probability,
+                         "confidence": curve.risk_confidence.get(name)})
+    return rows
+
+
+def write_curve_csv(curve: InjuryCurve, path: str | Path) -> None:
+    """Write :func:`curve_rows` to ``path`` (empty cells for None)."""
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=CSV_COLUMNS)
+        writer.writeheader()
+        for row in curve_rows(curve):
+            writer.writerow({k: "" if v is None else v for k, v in row.items()})
+
+
+def curve_table(curve: InjuryCurve) -> str:
+    """The study as text: one column per run, rows of peak footplate force, structure margins
+    (``*`` where failed) and risk probabilities, then the first failure and each structure's
+    onset (lowest failing scale, its peak footplate force and time)."""
+    header = ["", *(f"x{p.scale:.3g}" for p in curve.points), "confidence"]
+    rows = [header, ["footplate force (kN)",
+                     *(f"{p.footplate_force_N / 1e3:.2f}" for p in curve.points), ""]]
+    verdicts = [p.structures() for p in curve.points]
+    for name in curve.structure_names():
+        cells = []
+        for v in (vs[name] for vs in verdicts):
+            cells.append("-" if v.margin is None else f"{v.margin:.2f}" + ("*" if v.failed else ""))
+        labels = {j.confidence for j in curve.points[0].injuries if j.structure == name}
+        rows.append([f"{name} margin", *cells, _weakest(labels)])
+    for name in curve.risk_names():
+        cells = ["-" if p.risk[name] is None else f"{p.risk[name]:.3f}" for p in curve.points]
+        rows.append([f"P({name})", *cells, curve.risk_confidence.get(name) or "-"])
+    widths = [max(len(r[c]) for r in rows) for c in range(len(header))]
+    lines = ["  ".join(cell.rjust(w) if c else cell.ljust(w)
+                       for c, (cell, w) in enumerate(zip(r, widths))).rstrip() for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines.append("* failed (a criterion past its threshold, or an engine rupture); confidence: "
+                 "the weakest label among the structure's criteria or the function's coefficients")
+    first = curve.first_failure
+    if first is None:
+        lines.append(f"first failure: none up to x{curve.points[-1].scale:.3g}")
+    else:
+        lines.append(f"first failure: {first.structure} ({first.criterion}) at "
+                     f"x{first.scale:.3g}, peak footplate force {first.footplate_force_N / 1e3:.2f}"
+                     f" kN, t = {first.time_s * 1e3:.2f} ms")
+        for name, f in curve.onsets().items():
+            lines.append(f"  {name:<20} fails from x{f.scale:<6.3g} "
+                         f"{f.footplate_force_N / 1e3:7.2f} kN  t = {f.time_s * 1e3:6.2f} ms  "
+                         f"({f.criterion})")
+    return "\n".join(lines)
+
+
+def _write_atomically(out_dir: Path, fill) -> Path:
+    """Run ``fill(tmp)`` in a hidden sibling folder, then rename it to ``out_dir``."""
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        fill(tmp)
+        if out_dir.exists():
+            old = out_dir.with_name(f".{out_dir.name}.old")
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(out_dir, old)
+            os.replace(tmp, out_dir)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir
+
+
+def run_injury_curve(scenario_name_or_file, scale_spec: str, out_dir, model=None,
+                     progress=None) -> str:
+    """Run a severity study and write ``injury_curve.csv`` and ``injury_curve.png``.
+
+    Parameters
+    ----------
+    scenario_name_or_file : str or Path
+        A built-in scenario name or a scenario TOML file (with a footplate).
+    scale_spec : str
+        ``"start:stop:count"`` pulse scale factors (:func:`~legsim.injury.severity.
+        parse_scale_spec`).
+    out_dir : str or Path
+        Output folder; replaced only once the new one is complete.
+    model : Model, optional
+        Default: the built-in leg.
+    progress : callable, optional
+        ``progress(i, n, scale)`` before each run.
+
+    Returns
+    -------
+    str
+        The printable table (:func:`curve_table`).
+
+    Raises
+    ------
+    ValueError
+        A bad ``scale_spec`` (the message names the part), a model without ``[injury]``.
+    ScenarioError, ModelError, SimulationError
+        As :func:`legsim.simulate`; nothing is written then.
+    """
+    scales = parse_scale_spec(scale_spec)  # before loading anything: a typo fails at once
+    scenario = builtin.load(scenario_name_or_file)
+    model = load_model() if model is None else model
+    curve = injury_curve(model, scenario, scales, progress=progress)
+
+    def fill(folder: Path):
+        from legsim.plots.injury import injury_curve_plot
+
+        write_curve_csv(curve, folder / "injury_curve.csv")
+        injury_curve_plot(curve, folder / "injury_curve.png")
+        (folder / "injury_curve.txt").write_text(curve_table(curve) + "\n")
+
+    _write_atomically(Path(out_dir), fill)
+    return curve_table(curve)

@@ -1,0 +1,139 @@
+"""Injury figures: margins and risks against peak footplate force (severity study), and each
+structure's margin over time in one run.
+
+A margin is the compared value over its threshold (1 = at the threshold, the failure line); a
+structure's margin is the largest of its criteria's. Figures are built on
+:class:`matplotlib.figure.Figure` directly, so no pyplot state or backend choice leaks out.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+
+from legsim.injury.criteria import margin_histories
+
+__all__ = ["injury_curve_plot", "margin_plot", "structure_margin_histories"]
+
+
+def _style(i: int) -> dict:
+    """Line style of the i-th structure: 16 structures need more colours than the default 10."""
+    return {"color": matplotlib.colormaps["tab20"](i % 20), "ls": "-" if i < 20 else ":"}
+
+
+def _failure_line(ax) -> None:
+    ax.axhline(1.0, color="k", lw=1.0, ls="--", label="failure (margin 1)")
+
+
+def injury_curve_plot(curve, path: str | Path | None = None) -> Figure:
+    """Margin per structure and probability per risk function against peak footplate force.
+
+    Parameters
+    ----------
+    curve : legsim.injury.severity.InjuryCurve
+        A severity study.
+    path : str or Path, optional
+        Where to save the figure (PNG by suffix); not saved when omitted.
+
+    Returns
+    -------
+    Figure
+        Top: each structure's margin (dimensionless) against the run's peak footplate force
+        [kN], the failure line at 1, a dotted vertical line at the first failure. Bottom: each
+        risk function's probability against the same force, with the 50 % line.
+    """
+    force_kN = np.array([p.footplate_force_N for p in curve.points]) / 1e3
+    fig = Figure(figsize=(7.5, 7.0), dpi=120)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    for i, name in enumerate(curve.structure_names()):
+        margins = [p.structures()[name].margin for p in curve.points]
+        top.plot(force_kN, [np.nan if m is None else m for m in margins], marker="o", ms=3,
+                 label=name, **_style(i))
+    _failure_line(top)
+    first = curve.first_failure
+    if first is not None:
+        for ax in (top, bottom):
+            ax.axvline(first.footplate_force_N / 1e3, color="r", lw=0.8, ls=":")
+        top.set_title(f"{curve.scenario}: first failure {first.structure} ({first.criterion}) "
+                      f"at {first.footplate_force_N / 1e3:.2f} kN", fontsize=9)
+    else:
+        top.set_title(f"{curve.scenario}: no structure fails", fontsize=9)
+    top.set_ylabel("margin (peak / threshold)")
+    for name in curve.risk_names():
+        p = [pt.risk[name] for pt in curve.points]
+        bottom.plot(force_kN, [np.nan if v is None else v for v in p], marker="o", ms=3,
+                    label=name)
+    bottom.axhline(0.5, color="k", lw=1.0, ls="--", label="50 %")
+    bottom.set_ylim(-0.02, 1.02)
+    bottom.set_ylabel("injury probability")
+    bottom.set_xlabel("peak footplate force (kN)")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path)
+    return fig
+
+
+def structure_margin_histories(result, model) -> dict[str, np.ndarray]:
+    """Structure -> margin per sample of ``result.time_s`` (the largest of its criteria's).
+
+    Samples where none of a structure's criteria could be evaluated are NaN.
+    """
+    per_criterion = margin_histories(result, model.injury)
+    out: dict[str, list[np.ndarray]] = {}
+    for name, criterion in model.injury.criteria.items():
+        out.setdefault(criterion.structure, []).append(per_criterion[name])
+    stacked = {}
+    for structure, histories in out.items():
+        h = np.vstack(histories)
+        all_nan = np.all(np.isnan(h), axis=0)
+        # fmax ignores the NaN of a missing channel; a column with only NaN stays NaN
+        stacked[structure] = np.where(all_nan, np.nan, np.fmax.reduce(h, axis=0))
+    return stacked
+
+
+def margin_plot(result, model, path: str | Path | None = None, start_s: float = -0.005) -> Figure:
+    """Each structure's margin over time in one run, with the failure line at 1.
+
+    Parameters
+    ----------
+    result : Result
+        A finished run.
+    model : Model
+        The model it ran on (its ``[injury]`` section gives the criteria).
+    path : str or Path, optional
+        Where to save the figure; not saved when omitted.
+    start_s : float, optional
+        First time shown [s]; default 5 ms before footplate motion (the positioning phase is
+        left out).
+
+    Returns
+    -------
+    Figure
+        Margin (dimensionless) against time from footplate motion start [ms]; rupture events
+        marked by dotted vertical lines.
+    """
+    keep = result.time_s >= start_s
+    t_ms = 1e3 * result.time_s[keep]
+    fig = Figure(figsize=(7.5, 4.5), dpi=120)
+    ax = fig.subplots()
+    for i, (structure, margin) in enumerate(structure_margin_histories(result, model).items()):
+        ax.plot(t_ms, margin[keep], lw=1.0, label=structure, **_style(i))
+    _failure_line(ax)
+    for event in result.events:
+        if event.what == "rupture" and event.time_s >= start_s:
+            ax.axvline(1e3 * event.time_s, color="r", lw=0.6, ls=":")
+    ax.set_xlabel("time from footplate motion start (ms)")
+    ax.set_ylabel("margin (value / threshold)")
+    ax.set_title(f"{result.scenario}: injury margins", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6, ncol=3)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path)
+    return fig

@@ -1,0 +1,305 @@
+"""Injury prediction on simulated impacts: the validation conditions, a scaled-up pulse, an
+inverted and an everted foot, an Achilles rupture; and the severity study's pulse scaling.
+
+Runs are 30 ms after footplate motion start (both validation pulses end by 12 ms, where the
+footplate force peaks) and share positionings through module fixtures, so the file costs five
+positionings (0.7 s of leg in the rig each) and eight impacts.
+"""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+import legsim
+from legsim.injury import evaluate_injuries, evaluate_risk
+from legsim.injury.severity import injury_curve, parse_scale_spec, scale_pulse
+from legsim.scenario import builtin
+from legsim.scenario.run import prepare
+from legsim.scenario.schema import scenario_from_dict
+
+DURATION_MS = 30.0
+#: published 50 % tolerances the validation conditions lie below: peak plantar force (Klopp
+#: 1997) and lower-tibia axial force (Bailey 2019), N
+KLOPP1997_PLANTAR_N = 9.3e3
+BAILEY2019_TIBIA_N = 8.07e3
+KUPPA = "kuppa2001_lower_tibia_axial"
+LATERAL = ("atfl", "cfl", "ptfl")
+MEDIAL = ("attl", "tcl", "pttl")  # the deltoid parts
+#: plate roll that inverts (+) or everts (-) the foot strongly, deg, and the pulse scale that
+#: brings the ligaments to failure (x1 loads them to < 1/2 of failure; at x2 the CFL peaked at
+#: 287-303 N of its 307 N as the model file changed, so x2.5, about 19 kN, for a clear rupture)
+ROLL_DEG = 30.0
+ROLL_SCALE = 2.5
+#: output sample period, s (contract rate 10 kHz)
+SAMPLE_S = 1e-4
+
+
+def scenario(name: str, **footplate) -> legsim.Scenario:
+    """A built-in scenario cut to DURATION_MS, with footplate keys replaced."""
+    data = builtin.load(name).model_dump()
+    data["duration_ms"] = DURATION_MS
+    data["footplate"].update(footplate)
+    return scenario_from_dict(data, label=name)
+
+
+@pytest.fixture(scope="module")
+def low(model):
+    s = scenario("low-force-dorsiflexed")
+    prepared = prepare(model, s)
+    return s, prepared, legsim.simulate(model, s, prepared)
+
+
+@pytest.fixture(scope="module")
+def high(model):
+    s = scenario("high-force-plantarflexed")
+    prepared = prepare(model, s)
+    return s, prepared, legsim.simulate(model, s, prepared)
+
+
+def after_start(result, channel):
+    return result[channel][result.time_s >= 0.0]
+
+
+def ruptures(result) -> dict[str, float]:
+    """Ruptured element -> rupture time [s]; asserts each element is recorded once."""
+    events = [e for e in result.events if e.what == "rupture"]
+    names = [e.element for e in events]
+    assert len(names) == len(set(names)), f"a rupture recorded twice: {names}"
+    return {e.element: e.time_s for e in events}
+
+
+# --- the validation conditions -----------------------------------------------------------------
+
+@pytest.mark.parametrize("which", ["low", "high"])
+def test_validation_conditions_predict_no_failure(which, request, model):
+    _, _, result = request.getfixturevalue(which)
+    assert after_start(result, "footplate_force_N").max() < KLOPP1997_PLANTAR_N
+    assert after_start(result, "tibia_compression_distal_N").max() < BAILEY2019_TIBIA_N
+    injuries = evaluate_injuries(result, model.injury)
+    assert all(j.evaluated for j in injuries), [j.note for j in injuries if not j.evaluated]
+    failed = [(j.criterion, j.margin) for j in injuries if j.failed]
+    assert failed == []
+    assert ruptures(result) == {}
+    risk = evaluate_risk(result, model.injury)
+    assert risk["bailey2019_axial_force"]["probability"] < 0.5  # below its 50 % point
+
+
+# --- a scaled-up high-force pulse ---------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def high_curve(model, high):
+    s, prepared, _ = high
+    return injury_curve(model, s, [1.0, 2.0], prepared=prepared)
+
+
+def test_scaled_high_force_fractures_calcaneus_or_tibia(high_curve):
+    base, scaled = high_curve.points
+    assert scaled.footplate_force_N > 1.3 * KLOPP1997_PLANTAR_N  # "well above 9 kN"
+    structures = scaled.structures()
+    assert structures["tibia"].failed or structures["calcaneus"].failed
+    assert scaled.risk[KUPPA] > 0.5
+    assert not any(v.failed for v in base.structures().values())  # x1 is the validation run
+
+
+def test_first_failure_reported_once(high_curve):
+    first = high_curve.first_failure
+    scaled = high_curve.points[1]
+    failed = [j for j in scaled.injuries if j.failed]
+    earliest = min(failed, key=lambda j: j.time_s)
+    assert (first.scale, first.criterion, first.structure) == (2.0, earliest.criterion,
+                                                              earliest.structure)
+    assert first.time_s == earliest.time_s and first.footplate_force_N == scaled.footplate_force_N
+    assert first.structure in ("tibia", "calcaneus")
+    # each failing structure has one onset, and the study's first failure is one of them
+    assert high_curve.onsets()[first.structure] == first
+    assert sum(f == first for f in high_curve.onsets().values()) == 1
+
+
+def test_curve_csv_table_and_plot_carry_the_verdicts(high_curve, model, tmp_path):
+    from legsim.injury_curve import curve_table, write_curve_csv
+    from legsim.plots.injury import injury_curve_plot
+
+    write_curve_csv(high_curve, tmp_path / "curve.csv")
+    with open(tmp_path / "curve.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    per_run = len(model.injury.criteria) + len(model.injury.risk)
+    assert len(rows) == per_run * len(high_curve.points)
+    scaled = high_curve.points[1]
+    for j in scaled.injuries:
+        row = next(r for r in rows if r["scale"] == "2.0" and r["name"] == j.criterion)
+        assert float(row["margin"]) == pytest.approx(float(row["peak"]) / float(row["threshold"]),
+                                                     rel=1e-12)
+        assert row["failed"] == str(j.failed)
+    kuppa = next(r for r in rows if r["scale"] == "2.0" and r["name"] == KUPPA)
+    assert float(kuppa["probability"]) == scaled.risk[KUPPA]
+    assert kuppa["confidence"] == "from memory, verify"  # the mark travels into the outputs
+
+    table = curve_table(high_curve)
+    first = high_curve.first_failure
+    assert table.count("first failure:") == 1
+    assert f"first failure: {first.structure} ({first.criterion}) at x2," in table
+
+    fig = injury_curve_plot(high_curve, tmp_path / "curve.png")
+    assert (tmp_path / "curve.png").read_bytes()[:4] == b"\x89PNG"
+    margins = {line.get_label(): line.get_ydata() for line in fig.axes[0].lines}
+    np.testing.assert_array_equal(margins["tibia"],
+                                  [p.structures()["tibia"].margin for p in high_curve.points])
+
+
+def test_run_injury_curve_writes_nothing_on_a_bad_spec(tmp_path):
+    from legsim.injury_curve import run_injury_curve
+
+    with pytest.raises(ValueError, match="count must be at least 1"):
+        run_injury_curve("high-force-plantarflexed", "1:2:0", tmp_path / "out")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_outputs_replace_the_folder_only_when_complete(tmp_path):
+    from legsim.injury_curve import _write_atomically
+
+    out = tmp_path / "out"
+    _write_atomically(out, lambda folder: (folder / "a.txt").write_text("first"))
+
+    def broken(folder):
+        (folder / "a.txt").write_text("second")
+        raise RuntimeError("plot failed")
+
+    with pytest.raises(RuntimeError):
+        _write_atomically(out, broken)
+    assert (out / "a.txt").read_text() == "first"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no half-written folder
+
+
+# --- inversion and eversion ---------------------------------------------------------------------
+
+def rolled_run(model, roll_deg):
+    s = scenario("high-force-plantarflexed", rotation_x_deg=roll_deg)
+    prepared = prepare(model, s)  # the roll changes the positioning: its own prepare
+    return legsim.simulate(model, scale_pulse(s, ROLL_SCALE), prepared)
+
+
+def ligament_margins(result, model, names):
+    """Peak impact tension (t >= 0) / failure force per ligament."""
+    criteria = model.injury.criteria
+    return {n: after_start(result, f"ligament_{n}_N").max() / criteria[f"{n}_rupture"].threshold.si
+            for n in names}
+
+
+def test_inverted_foot_ruptures_a_lateral_ligament_first(model):
+    result = rolled_run(model, +ROLL_DEG)
+    assert after_start(result, "ankle_inversion_deg").max() > 10.0  # the talus inverts
+    broken = ruptures(result)
+    lateral = [broken[f"ligament_{n}"] for n in LATERAL if f"ligament_{n}" in broken]
+    medial = [broken[f"ligament_{n}"] for n in MEDIAL if f"ligament_{n}" in broken]
+    assert lateral, f"no lateral rupture; margins {ligament_margins(result, model, LATERAL)}"
+    assert not medial or min(lateral) < min(medial)
+    assert max(ligament_margins(result, model, LATERAL).values()) > \
+        max(ligament_margins(result, model, MEDIAL).values())
+
+
+def test_everted_foot_loads_the_deltoid_first(model):
+    result = rolled_run(model, -ROLL_DEG)
+    assert after_start(result, "ankle_inversion_deg").min() < -10.0  # the talus everts
+    broken = ruptures(result)
+    lateral = [broken[f"ligament_{n}"] for n in LATERAL if f"ligament_{n}" in broken]
+    medial = [broken[f"ligament_{n}"] for n in MEDIAL if f"ligament_{n}" in broken]
+    assert medial, f"no deltoid rupture; margins {ligament_margins(result, model, MEDIAL)}"
+    assert not lateral or min(medial) < min(lateral)
+    assert max(ligament_margins(result, model, MEDIAL).values()) > \
+        max(ligament_margins(result, model, LATERAL).values())
+
+
+# --- Achilles rupture ---------------------------------------------------------------------------
+
+def test_achilles_rupture_unloads_the_tendon_and_the_tibia(model, low):
+    s, _, intact = low
+    tension = intact["achilles_tension_raw_N"]
+    positioned, impact = tension[intact.time_s < 0.0].max(), tension[intact.time_s >= 0.0].max()
+    assert impact > positioned + 50.0  # the impact loads the tendon beyond its preload
+    failure = 0.5 * (positioned + impact)  # ruptures in the impact, not in the positioning
+    data = s.model_dump()
+    data["model_overrides"] = {"achilles.failure_force": failure}
+    ruptured = legsim.simulate(model, scenario_from_dict(data))
+    broken = ruptures(ruptured)
+    assert set(broken) == {"muscle_soleus", "muscle_gastrocnemius"}
+    t_r = broken["muscle_soleus"]
+    assert broken["muscle_gastrocnemius"] == t_r and 0.0 < t_r < DURATION_MS * 1e-3
+
+    t = ruptured.time_s
+    np.testing.assert_array_equal(ruptured["achilles_tension_raw_N"][t > t_r + SAMPLE_S], 0.0)
+    # the CFC 600 channel has rung out 2 ms after the step to zero
+    assert np.abs(ruptured["achilles_tension_N"][t > t_r + 2e-3]).max() < 1e-3 * failure
+    verdict = {j.criterion: j for j in evaluate_injuries(ruptured, model.injury)}
+    assert verdict["achilles_rupture"].failed and verdict["achilles_rupture"].time_s <= t_r
+
+    # the tendon's pull on the calcaneus reached the tibia through the ankle: once quasi-static
+    # (10 ms after the rupture), the tibia loses what the tendon and the plate lose together
+    late = t > t_r + 10e-3
+    lost_tibia = (intact["tibia_compression_distal_N"] - ruptured["tibia_compression_distal_N"])
+    lost_tendon = intact["achilles_tension_N"] - ruptured["achilles_tension_N"]
+    lost_plate = intact["footplate_force_N"] - ruptured["footplate_force_N"]
+    assert lost_tendon[late].mean() > 30.0
+    assert lost_tibia[late].mean() > 0.0
+    np.testing.assert_allclose(lost_tibia[late].mean(),
+                               (lost_tendon + lost_plate)[late].mean(),
+                               atol=0.25 * lost_tendon[late].mean())
+
+
+# --- pulse scaling and scale specs ---------------------------------------------------------------
+
+def test_scaled_parametric_pulse_is_the_pulse_times_the_factor():
+    s = scenario("high-force-plantarflexed")
+    scaled = scale_pulse(s, 1.7)
+    assert scaled.footplate.pulse.rise_ms == s.footplate.pulse.rise_ms
+    t = np.linspace(-0.002, 0.03, 3201)
+    u0, v0 = s.footplate.pulse.build()(t)
+    u1, v1 = scaled.footplate.pulse.build()(t)
+    np.testing.assert_allclose(u1, 1.7 * u0, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(v1, 1.7 * v0, rtol=1e-12, atol=1e-15)
+    assert scaled.name == "high-force-plantarflexed x1.7"
+
+
+def test_scaled_table_pulse_scales_the_displacements():
+    pulse = {"time_ms": [0.0, 2.0, 10.0], "displacement_mm": [0.0, 1.0, 8.0]}
+    s = scenario("low-force-dorsiflexed", pulse=pulse)
+    scaled = scale_pulse(s, 2.5)
+    assert scaled.footplate.pulse.time_ms == [0.0, 2.0, 10.0]
+    assert scaled.footplate.pulse.displacement_mm == [0.0, 2.5, 20.0]
+
+
+def test_scale_beyond_the_rig_is_refused():
+    s = scenario("high-force-plantarflexed")
+    with pytest.raises(legsim.ScenarioError, match="x10"):
+        scale_pulse(s, 10.0)  # 17 m/s: beyond the 8 m/s of the rig
+    with pytest.raises(ValueError, match="> 0"):
+        scale_pulse(s, 0.0)
+
+
+@pytest.mark.parametrize("spec, expected", [
+    ("0.5:3:11", np.linspace(0.5, 3.0, 11)),
+    ("1:2:3", [1.0, 1.5, 2.0]),
+    ("1.5:1.5:1", [1.5]),
+])
+def test_scale_spec(spec, expected):
+    np.testing.assert_allclose(parse_scale_spec(spec), expected, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("0.5:3", "expected start:stop:count"),
+    ("0.5:3:11:2", "expected start:stop:count"),
+    ("a:3:11", "start and stop must be numbers"),
+    ("0.5:3:2.5", "count must be a whole number"),
+    ("0:3:11", "finite and > 0"),
+    ("-1:3:11", "finite and > 0"),
+    ("0.5:inf:11", "finite and > 0"),
+    ("0.5:nan:11", "finite and > 0"),
+    ("0.5:3:0", "count must be at least 1"),
+    ("3:0.5:11", "stop must be larger than start"),
+    ("1:2:1", "count 1 needs start == stop"),
+])
+def test_bad_scale_spec(spec, message):
+    with pytest.raises(ValueError, match=message):
+        parse_scale_spec(spec)
