@@ -65,6 +65,10 @@ def _run(args) -> int:
         from legsim.plots.figures import run_overview
 
         run_overview(result, folder)
+        if model.injury is not None:
+            from legsim.plots.injury import margin_plot
+
+            margin_plot(result, model, folder / "injury_margins.png")
 
     out = write_outputs(result, args.out or Path("out") / scenario.name, extra=figures,
                         injury_report=report)
@@ -85,30 +89,39 @@ def _run(args) -> int:
 
 
 def _validate(args) -> int:
-    from legsim.io.results import write_outputs
+    import json
+
+    from legsim.io.results import summary, write_atomically, write_channels_csv
     from legsim.validation import CONDITIONS, check_condition, format_table
 
     model = legsim.load_model(args.model)
-    results, failed = {}, False
-    tables = []
+    results, reports, failed, tables = {}, {}, False, []
     for name in CONDITIONS:
-        result, injuries, _ = _simulate(model, builtin.load(name))
+        result, injuries, risk = _simulate(model, builtin.load(name))
         results[name] = result
+        if model.injury is not None:
+            from legsim.injury import injury_summary
+
+            reports[name] = injury_summary(injuries, risk)
         checks = check_condition(name, result, injuries)
         failed |= any(c.passed is False for c in checks)
         tables.append(format_table(name, checks))
 
-    def files(folder):
+    def fill(folder):
         from legsim.plots.figures import paper_figures
 
+        for name, result in results.items():
+            (folder / name).mkdir()
+            write_channels_csv(result, folder / name / "channels.csv")
+            with open(folder / name / "summary.json", "w") as fh:
+                json.dump(summary(result, reports.get(name)), fh, indent=2)
         paper_figures(results, folder)
         (folder / "validation.txt").write_text("\n\n".join(tables) + "\n")
 
-    out = args.out or Path("out") / "validation"
-    first = next(iter(results.values()))
-    write_outputs(first, out, extra=files)
+    out = write_atomically(args.out or Path("out") / "validation", fill)
     print("\n\n".join(tables))
-    print(f"\nfigures and table in {out}; validation {'FAILED' if failed else 'passed'}")
+    print(f"\nfigures, table and each condition's channels in {out}; "
+          f"validation {'FAILED' if failed else 'passed'}")
     return 1 if failed else 0
 
 
@@ -136,6 +149,23 @@ def _model(args) -> int:
     counts = {c.value: sum(1 for v in values if v.confidence is c) for c in Confidence}
     counts["unmarked"] = sum(1 for v in values if v.confidence is None)
     print("values by confidence: " + ", ".join(f"{k} {n}" for k, n in counts.items()))
+    return 0
+
+
+def _injury_curve(args) -> int:
+    from legsim.injury_curve import run_injury_curve
+
+    out = args.out or Path("out") / f"injury-curve-{Path(str(args.scenario)).stem}"
+    try:
+        table = run_injury_curve(args.scenario, args.scale, out,
+                                 model=legsim.load_model(args.model))
+    except ValueError as exc:
+        if isinstance(exc, (legsim.ModelError, legsim.ScenarioError)):
+            raise
+        print(f"legsim: --scale: {exc}", file=sys.stderr)
+        return 2
+    print(table)
+    print(f"wrote {out}")
     return 0
 
 
@@ -194,6 +224,14 @@ def parser() -> argparse.ArgumentParser:
     model = sub.add_parser("model", help="check a model file and count its values by confidence")
     model.add_argument("model", nargs="?", type=Path, help="model TOML file (default: built-in)")
     model.set_defaults(func=_model)
+    curve = sub.add_parser("injury-curve", help="the scenario with its pulse scaled: each "
+                           "structure's margin and risk against peak footplate force")
+    curve.add_argument("scenario", help="a built-in scenario name or a TOML file")
+    curve.add_argument("--scale", default="0.5:2.5:9", help="pulse scale factors "
+                       "start:stop:count (default 0.5:2.5:9)")
+    curve.add_argument("--out", type=Path, help="output folder (default out/injury-curve-NAME)")
+    curve.add_argument("--model", type=Path, help="model TOML file (default: the built-in leg)")
+    curve.set_defaults(func=_injury_curve)
     sweep = sub.add_parser("sweep", help="run a sweep file (grid, lhs or random design) into "
                            "DIR/results.csv; a rerun skips finished runs")
     sweep.add_argument("sweep", type=Path, help="sweep TOML file")

@@ -2,8 +2,8 @@
 
 It sits at the command layer because it joins the severity study (:mod:`legsim.injury.severity`),
 its files and its figure (:mod:`legsim.plots.injury`). Outputs, all or nothing (written into a
-hidden sibling folder renamed into place when complete, as :func:`legsim.io.results.
-write_outputs` does)::
+hidden sibling folder renamed into place when complete: :func:`legsim.io.results.
+write_atomically`)::
 
     OUT/injury_curve.csv    one row per run and criterion or risk function, SI units
     OUT/injury_curve.png    margins and risks against peak footplate force
@@ -13,12 +13,10 @@ write_outputs` does)::
 from __future__ import annotations
 
 import csv
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 from legsim.injury.severity import InjuryCurve, injury_curve, parse_scale_spec
+from legsim.io.results import write_atomically
 from legsim.model.injury import CONFIDENCE_ORDER
 from legsim.model.loader import load_model
 from legsim.scenario import builtin
@@ -100,26 +98,6 @@ def curve_table(curve: InjuryCurve) -> str:
     return "\n".join(lines)
 
 
-def _write_atomically(out_dir: Path, fill) -> Path:
-    """Run ``fill(tmp)`` in a hidden sibling folder, then rename it to ``out_dir``."""
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
-        fill(tmp)
-        if out_dir.exists():
-            old = out_dir.with_name(f".{out_dir.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(out_dir, old)
-            os.replace(tmp, out_dir)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out_dir
-
-
 def run_injury_curve(scenario_name_or_file, scale_spec: str, out_dir, model=None,
                      progress=None) -> str:
     """Run a severity study and write ``injury_curve.csv`` and ``injury_curve.png``.
@@ -162,5 +140,5 @@ def run_injury_curve(scenario_name_or_file, scale_spec: str, out_dir, model=None
         injury_curve_plot(curve, folder / "injury_curve.png")
         (folder / "injury_curve.txt").write_text(curve_table(curve) + "\n")
 
-    _write_atomically(Path(out_dir), fill)
+    write_atomically(out_dir, fill)
     return curve_table(curve)

@@ -51,21 +51,17 @@ def write_channels_csv(result: Result, path: Path) -> None:
                fmt="%.9g")
 
 
-def write_outputs(result: Result, out_dir: str | Path, extra=None,
-                  injury_report: dict | None = None) -> Path:
-    """Write channels.csv and summary.json (and ``extra(tmp_dir)`` files) into ``out_dir``.
+def write_atomically(out_dir: str | Path, fill) -> Path:
+    """Run ``fill(folder)`` in a hidden sibling folder, then rename it to ``out_dir``.
 
-    An existing ``out_dir`` is replaced only once the new one is complete.
+    An existing ``out_dir`` is replaced only once the new one is complete; if ``fill`` fails,
+    nothing is left behind.
     """
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     try:
-        write_channels_csv(result, tmp / "channels.csv")
-        with open(tmp / "summary.json", "w") as fh:
-            json.dump(summary(result, injury_report), fh, indent=2)
-        if extra is not None:
-            extra(tmp)
+        fill(tmp)
         if out_dir.exists():
             old = out_dir.with_name(f".{out_dir.name}.old")
             shutil.rmtree(old, ignore_errors=True)
@@ -78,3 +74,18 @@ def write_outputs(result: Result, out_dir: str | Path, extra=None,
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out_dir
+
+
+def write_outputs(result: Result, out_dir: str | Path, extra=None,
+                  injury_report: dict | None = None) -> Path:
+    """Write channels.csv and summary.json (and ``extra(folder)`` files) into ``out_dir``,
+    all or nothing."""
+
+    def fill(folder: Path):
+        write_channels_csv(result, folder / "channels.csv")
+        with open(folder / "summary.json", "w") as fh:
+            json.dump(summary(result, injury_report), fh, indent=2)
+        if extra is not None:
+            extra(folder)
+
+    return write_atomically(out_dir, fill)
