@@ -158,17 +158,17 @@ def test_run_injury_curve_writes_nothing_on_a_bad_spec(tmp_path):
 
 
 def test_outputs_replace_the_folder_only_when_complete(tmp_path):
-    from legsim.injury_curve import _write_atomically
+    from legsim.io.results import write_atomically
 
     out = tmp_path / "out"
-    _write_atomically(out, lambda folder: (folder / "a.txt").write_text("first"))
+    write_atomically(out, lambda folder: (folder / "a.txt").write_text("first"))
 
     def broken(folder):
         (folder / "a.txt").write_text("second")
         raise RuntimeError("plot failed")
 
     with pytest.raises(RuntimeError):
-        _write_atomically(out, broken)
+        write_atomically(out, broken)
     assert (out / "a.txt").read_text() == "first"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no half-written folder
 
