@@ -38,7 +38,12 @@ def describe(error: ValidationError) -> str:
     since it is the one to fix.
     """
     errors = error.errors()
-    first = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+    # a quantity that may be of two dimensions (angle or length) fails in the branch of the
+    # wrong unit too: the branch whose unit matched says what is really wrong
+    unit_mismatch = [e for e in errors if "is not a" in e["msg"] and "unit" in e["msg"]]
+    others = [e for e in errors if e not in unit_mismatch]
+    first = next((e for e in errors if e["type"] == "extra_forbidden"),
+                 others[0] if others and unit_mismatch else errors[0])
     msg = first["msg"].removeprefix("Value error, ")
     if first["type"] == "extra_forbidden":
         msg = "unknown key (check its spelling against the model file's documentation)"
