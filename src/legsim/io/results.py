@@ -18,11 +18,17 @@ from legsim.channels.result import Result
 
 
 def peaks(result: Result) -> dict:
-    """Largest value and its time for every channel (the summary's ``peaks``)."""
+    """Largest value and its time for every channel (the summary's ``peaks``), over the impact
+    (t >= 0): the positioning phase before it is the rig's set-up, not the test."""
+    keep = result.time_s >= -1e-12
+    if not np.any(keep):
+        keep = np.ones_like(result.time_s, dtype=bool)
+    times = result.time_s[keep]
     out = {}
     for name, ch in result.channels.items():
-        i = int(np.argmax(ch.values))
-        out[name] = {"value": float(ch.values[i]), "time_s": float(result.time_s[i])}
+        values = ch.values[keep]
+        i = int(np.argmax(values))
+        out[name] = {"value": float(values[i]), "time_s": float(times[i])}
     return out
 
 
