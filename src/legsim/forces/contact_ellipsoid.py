@@ -38,6 +38,7 @@ from legsim.forces.contact_plane import (
     OUT_STORED,
     SEMI_AXES,
     SHAPE_SIZE,
+    amplification_row,
     characteristic_row,
     ellipsoid_pose,
     finish_row,
@@ -50,7 +51,7 @@ from legsim.forces.ellipsoid_geometry import ellipsoid_ellipsoid_common_normal
 from legsim.model.contacts import PENETRATION_SPAN
 
 # integer parameters
-BODY1, BODY2, LAW = 0, 1, 2
+BODY1, BODY2, LAW, AMPLIFICATION = 0, 1, 2, 3
 # state: the plane family's (peak, damping and friction work), then the warm-start normal
 NORMAL = PLANE_STATE_SIZE
 STATE_SIZE = PLANE_STATE_SIZE + 3
@@ -114,7 +115,8 @@ def ellipsoid_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, l
         rate = 0.0
         for i in range(3):
             rate += n[i] * (v1[i] - v2[i])
-        f_n = normal_force(law_x, law_y, law_n, i_par[r, LAW], f_par, r, delta, rate, dt,
+        f_n = normal_force(law_x, law_y, law_n, i_par[r, LAW], i_par[r, AMPLIFICATION], f_par,
+                           r, delta, rate, dt,
                            state, next_state, out)
         s = f_par[r, FORCE_POINT]
         for i in range(3):
@@ -169,13 +171,14 @@ class EllipsoidContactTable:
         for name, c in contacts.items():
             e1, e2 = ellipsoids[c.first], ellipsoids[c.second]
             law = pool.add(*c.characteristic.loading.table(*PENETRATION_SPAN))
-            rows_i.append((body_ids[e1.body], body_ids[e2.body], law))
+            rows_i.append((body_ids[e1.body], body_ids[e2.body], law,
+                           amplification_row(c.characteristic, pool)))
             rows_f.append(characteristic_row(c.characteristic, c.force_point))
             rows_s.append(np.concatenate([shape_row(e1, frame_origin[e1.body]),
                                           shape_row(e2, frame_origin[e2.body])]))
             self.names.append(name)
         count = len(self.names)
-        self.i_par = np.array(rows_i, dtype=np.int64).reshape(count, 3)
+        self.i_par = np.array(rows_i, dtype=np.int64).reshape(count, 4)
         self.f_par = np.array(rows_f, dtype=float).reshape(count, F_PAR_SIZE)
         self.shapes = np.array(rows_s, dtype=float).reshape(count, 2 * SHAPE_SIZE)
         self.state = np.zeros((count, STATE_SIZE))

@@ -39,7 +39,7 @@ from legsim.forces.laws import law_energy, law_force
 from legsim.model.contacts import PENETRATION_SPAN
 
 # integer parameters
-BODY, LAW = 0, 1
+BODY, LAW, AMPLIFICATION = 0, 1, 2  # AMPLIFICATION: law row of the damping factor, -1: ramp
 # float parameters (both families)
 SLOPE, ELASTIC_LIMIT, DAMPING, DAMPING_RAMP, FRICTION, FRICTION_VELOCITY, FORCE_POINT = range(7)
 F_PAR_SIZE = 7
@@ -73,7 +73,8 @@ def ellipsoid_pose(xpos, xmat, b, shape, centre, rot):
 
 
 @numba.njit(cache=True)
-def normal_force(law_x, law_y, law_n, k, f_par, r, delta, rate, dt, state, next_state, out):
+def normal_force(law_x, law_y, law_n, k, amp, f_par, r, delta, rate, dt, state, next_state,
+                 out):
     """Normal force F_n >= 0 [N] of row r at penetration ``delta`` [m] and ``rate`` [m/s].
 
     Writes the trial peak and damping work to ``next_state`` and the force and energy columns
@@ -87,8 +88,11 @@ def normal_force(law_x, law_y, law_n, k, f_par, r, delta, rate, dt, state, next_
         stored, lost = hysteretic_energies(delta, f_el, px, pf, slope, limit,
                                            law_energy(law_x, law_y, law_n, k, delta),
                                            law_energy(law_x, law_y, law_n, k, px))
-        ramp_length = f_par[r, DAMPING_RAMP]
-        ramp = 1.0 if delta >= ramp_length else delta / ramp_length
+        if amp >= 0:  # MADYMO DAMP_AMP_FUNC as a table of the penetration
+            ramp = law_force(law_x, law_y, law_n, amp, delta)[0]
+        else:
+            ramp_length = f_par[r, DAMPING_RAMP]
+            ramp = 1.0 if delta >= ramp_length else delta / ramp_length
         f_n = max(0.0, f_el + f_par[r, DAMPING] * ramp * rate)
     else:
         f_el, f_n, stored = 0.0, 0.0, 0.0
@@ -187,7 +191,8 @@ def plane_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x
         rate = 0.0
         for i in range(3):
             rate -= n[i] * (vel[i] - plate[6 + i])
-        f_n = normal_force(law_x, law_y, law_n, i_par[r, LAW], f_par, r, delta, rate, dt,
+        f_n = normal_force(law_x, law_y, law_n, i_par[r, LAW], i_par[r, AMPLIFICATION], f_par,
+                           r, delta, rate, dt,
                            state, next_state, out)
         s = f_par[r, FORCE_POINT]
         for i in range(3):
@@ -209,6 +214,13 @@ def characteristic_row(c, force_point) -> tuple:
         return default if q is None else float(q.si)
     return (si(c.unloading_slope), si(c.elastic_limit), si(c.damping), si(c.damping_ramp),
             si(c.friction), si(c.friction_velocity), force_point.fraction)
+
+
+def amplification_row(c, pool) -> int:
+    """Law row of a characteristic's damping amplification table, or -1 for the linear ramp."""
+    if c.damping_amplification is None:
+        return -1
+    return pool.add(*c.damping_amplification.table())
 
 
 def shape_row(ellipsoid, origin) -> np.ndarray:
@@ -255,12 +267,12 @@ class PlaneContactTable:
         for name, c in contacts.items():
             e = ellipsoids[c.ellipsoid]
             law = pool.add(*c.characteristic.loading.table(*PENETRATION_SPAN))
-            rows_i.append((body_ids[e.body], law))
+            rows_i.append((body_ids[e.body], law, amplification_row(c.characteristic, pool)))
             rows_f.append(characteristic_row(c.characteristic, c.force_point))
             rows_s.append(shape_row(e, frame_origin[e.body]))
             self.names.append(name)
         count = len(self.names)
-        self.i_par = np.array(rows_i, dtype=np.int64).reshape(count, 2)
+        self.i_par = np.array(rows_i, dtype=np.int64).reshape(count, 3)
         self.f_par = np.array(rows_f, dtype=float).reshape(count, F_PAR_SIZE)
         self.shapes = np.array(rows_s, dtype=float).reshape(count, SHAPE_SIZE)
         self.state = np.zeros((count, STATE_SIZE))

@@ -17,7 +17,8 @@ Normal force (both families), F_n >= 0 always (a contact never pulls)::
     F_n = max(0, F_el(delta) + c ramp(delta) d(delta)/dt),  ramp = min(delta / damping_ramp, 1)
 
 with ``F_el`` the loading law under MADYMO hysteresis model 1 (``unloading_slope``,
-``elastic_limit``; no slope = elastic) and ``ramp`` MADYMO's ``DAMP_AMP_FUNC`` as a linear ramp.
+``elastic_limit``; no slope = elastic) and ``ramp`` MADYMO's ``DAMP_AMP_FUNC``: a linear ramp
+over ``damping_ramp``, or a table ``damping_amplification`` of the factor against penetration.
 Friction is regularised Coulomb, F_t = -mu F_n v_t / max(|v_t|, friction_velocity).
 
 In the file::
@@ -46,7 +47,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, model_validator
 
 from legsim.model import units
 from legsim.model.laws import Law
-from legsim.model.quantity import Q, Quantity
+from legsim.model.quantity import Confidence, Q, Quantity
 
 _FROZEN = ConfigDict(extra="forbid", frozen=True)
 
@@ -124,6 +125,40 @@ class Ellipsoid(BaseModel):
         return np.eye(3) if self.rotation is None else cardan_matrix(self.rotation.si)
 
 
+class DampingAmplification(BaseModel):
+    """MADYMO's DAMP_AMP_FUNC: the damping factor (dimensionless) against penetration, a table
+    that starts at (0, 0) so contact begins without a force jump."""
+
+    model_config = _FROZEN
+
+    x: list[float]
+    y: list[float]
+    x_unit: str
+    source: str
+    confidence: Confidence | None = None
+
+    @model_validator(mode="after")
+    def _table(self):
+        units.factor(self.x_unit, "length")
+        x, y = np.asarray(self.x, float), np.asarray(self.y, float)
+        if x.size != y.size or x.size < 2:
+            raise ValueError("x and y need the same length, at least 2")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            raise ValueError("values must be finite")
+        if x[0] != 0.0 or y[0] != 0.0:
+            raise ValueError("the table must start at (0, 0): no damping force at first contact")
+        if np.any(np.diff(x) <= 0) or np.any(y < 0):
+            raise ValueError("x must increase strictly and factors be >= 0")
+        return self
+
+    def table(self):
+        """(x [m], factor); constant beyond the last point."""
+        f = units.factor(self.x_unit, "length")
+        x = np.asarray(self.x, float) * f
+        y = np.asarray(self.y, float)
+        return np.append(x, x[-1] + 1.0), np.append(y, y[-1])
+
+
 class ContactCharacteristic(BaseModel):
     """Force law of a contact: loading function, hysteresis, ramped damping, friction."""
 
@@ -134,6 +169,7 @@ class ContactCharacteristic(BaseModel):
     elastic_limit: Q("length", nonnegative=True) | None = None
     damping: Q("linear_damping", nonnegative=True) | None = None
     damping_ramp: Q("length", nonnegative=True) | None = None
+    damping_amplification: DampingAmplification | None = None
     friction: Q("dimensionless", nonnegative=True) | None = None
     friction_velocity: Velocity | None = None
 
@@ -148,6 +184,8 @@ class ContactCharacteristic(BaseModel):
                 raise ValueError(
                     f"unloading_slope ({self.unloading_slope.si:g} N/m) is below the loading "
                     f"function's steepest slope ({steepest:g} N/m over 0..30 mm)")
+        if self.damping_ramp is not None and self.damping_amplification is not None:
+            raise ValueError("give damping_ramp or damping_amplification, not both")
         if self.elastic_limit is not None and self.unloading_slope is None:
             raise ValueError("elastic_limit: only meaningful with an unloading_slope")
         if self.friction is not None and self.friction.si > 0 and self.friction_velocity is None:
