@@ -80,6 +80,17 @@ class RigLoadTable:
     def row(self, name: str) -> int:
         return self.names.index(name)
 
+    def set_direction(self, name: str, direction) -> None:
+        """World direction of a row's pull (normalised here)."""
+        d = np.asarray(direction, dtype=float)
+        self.f_par[self.row(name), DIRECTION:DIRECTION + 3] = d / np.linalg.norm(d)
+
+    def point_world(self, name: str, xpos, xmat) -> np.ndarray:
+        """World position [m] of a row's point, from MuJoCo's body poses."""
+        r = self.row(name)
+        b = self.i_par[r, BODY]
+        return xpos[b] + xmat[b].reshape(3, 3) @ self.f_par[r, POINT:POINT + 3]
+
     def set_force(self, name: str, force: float) -> None:
         """Constant magnitude F0 [N] of a row."""
         self.f_par[self.row(name), MAGNITUDE] = force

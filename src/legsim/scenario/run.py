@@ -74,8 +74,8 @@ def place_leg(engine: Engine, scenario: Scenario) -> None:
     if engine.forces.rig.names:  # harness toward the foot along the tibia; bracing down
         tibia = engine.data.xmat[engine.built.body_ids["tibia_upper"]].reshape(3, 3)
         rig = engine.forces.rig
-        rig.f_par[rig.row("harness"), 3:6] = -tibia[:, 2]
-        rig.f_par[rig.row("bracing"), 3:6] = (0.0, 0.0, -1.0)
+        rig.set_direction("harness", -tibia[:, 2])
+        rig.set_direction("bracing", (0.0, 0.0, -1.0))
 
 
 def plate_normal(engine: Engine, scenario: Scenario) -> np.ndarray:
@@ -145,7 +145,6 @@ def _position(engine: Engine, scenario: Scenario, plate: _Plate, record_every: i
     rows = [forces.plane_contacts.names.index(n) for n in ("heel", "mt1", "mt5")]
     engine.lock(*HIP_KNEE)
     events.append(Event(d.time, "positioning start: hip and knee locked, footplate approaching"))
-    state = {"contact": None}
 
     def in_contact(_):
         normal = forces.plane_contacts.out[rows, 0]
@@ -159,7 +158,7 @@ def _position(engine: Engine, scenario: Scenario, plate: _Plate, record_every: i
             f"t = {pos.harness_lock_s - pos.harness_ramp_ms * 1e-3:.3f} s; increase "
             "positioning.approach_acceleration_m_s2 or check footplate.rotation_y_deg")
     plate.stop()
-    t_contact = state["contact"] = d.time
+    t_contact = d.time
     events.append(Event(t_contact, "heel and ball contact: footplate stopped"))
     engine.unlock(*HIP_KNEE)
     events.append(Event(t_contact, "hip and knee unlocked; harness mass released"))
@@ -169,15 +168,13 @@ def _position(engine: Engine, scenario: Scenario, plate: _Plate, record_every: i
     def load_rig(eng):
         plate(eng)
         s = _ramp((eng.data.time - t_contact) / ramp)
-        rig.f_par[rig.row("harness"), 6] = s * pre.harness_N
-        rig.f_par[rig.row("bracing"), 6] = s * pre.bracing_N
+        rig.set_force("harness", s * pre.harness_N)
+        rig.set_force("bracing", s * pre.bracing_N)
 
     engine.on_step = load_rig
     engine.advance(pos.harness_lock_s - d.time, record_every)
-    harness_point = engine.forces.rig.f_par[rig.row("harness"), 0:3]
-    b = rig.i_par[rig.row("harness"), 0]
-    world = d.xpos[b] + d.xmat[b].reshape(3, 3) @ harness_point
-    rig.f_par[rig.row("harness"), 6] = pre.harness_N
+    world = rig.point_world("harness", d.xpos, d.xmat)
+    rig.set_force("harness", pre.harness_N)
     rig.lock("harness", world, engine.built.model.rig.harness_locked_stiffness.si)
     held = engine.forces.restraints.engage("harness_lock", engine.coordinates())
     events.append(Event(d.time, "harness mass locked" + (f"; engaged {', '.join(held)}"
