@@ -12,12 +12,12 @@ from legsim import _numba_cache
 
 _numba_cache.refresh()  # before any compiled module is imported
 
-from legsim.channels.result import Channel, Event, Result  # noqa: E402
-from legsim.engine.build import build  # noqa: E402
-from legsim.engine.step import SimulationError  # noqa: E402
-from legsim.model.loader import ModelError, load_model  # noqa: E402
-from legsim.scenario.run import simulate  # noqa: E402
-from legsim.scenario.schema import Scenario, ScenarioError, load_scenario  # noqa: E402
+from legsim.channels.result import Channel, Event, Result
+from legsim.engine.build import build
+from legsim.engine.step import SimulationError
+from legsim.model.loader import ModelError, load_model
+from legsim.scenario.run import simulate
+from legsim.scenario.schema import Scenario, ScenarioError, load_scenario
 
 __all__ = [
     "Channel",

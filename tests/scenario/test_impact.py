@@ -7,7 +7,6 @@ import copy
 import numpy as np
 import pytest
 
-import legsim
 from legsim.channels import metrics
 from legsim.model.loader import model_from_dict, read_toml
 from legsim.scenario import builtin

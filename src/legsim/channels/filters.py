@@ -11,9 +11,9 @@ Appendix C. ISO 6487 (2015), *Road vehicles -- Measurement techniques in impact 
 Instrumentation*, Annex A.
 """
 
-from enum import Enum
 import math
 import warnings
+from enum import Enum
 
 import numba
 import numpy as np

@@ -9,7 +9,7 @@ interpolated between samples; peak times are sample times.
 
 import numpy as np
 
-__all__ = ["preload_level", "peak", "onset_time", "onset_rate", "first_peak"]
+__all__ = ["first_peak", "onset_rate", "onset_time", "peak", "preload_level"]
 
 #: Tolerance on window edges, s: time stamps built as k * dt carry rounding of ~1e-18 s.
 WINDOW_EDGE_TOLERANCE_S = 1e-9

@@ -54,10 +54,8 @@ def hysteretic_force(x, f_load, peak_x, peak_f, slope, elastic_limit):
     if slope <= 0.0 or peak_x <= elastic_limit:
         return f_load, peak_x, peak_f
     force = peak_f - slope * (peak_x - x)
-    if force > f_load:
-        force = f_load
-    if force < 0.0:
-        force = 0.0
+    force = min(force, f_load)
+    force = max(force, 0.0)
     return force, peak_x, peak_f
 
 

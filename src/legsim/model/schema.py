@@ -16,8 +16,11 @@ from enum import Enum
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from legsim.model.contacts import Ellipsoid, EllipsoidContact, PlaneContact, check_contacts
+from legsim.model.injury import InjurySection
 from legsim.model.laws import Law
 from legsim.model.quantity import Q
+from legsim.model.tissues import AchillesTendon, Belt, check_tissues
 
 _FROZEN = ConfigDict(extra="forbid", frozen=True)
 
@@ -219,15 +222,6 @@ class Meta(BaseModel):
     description: str
     frame: str
     references: dict[str, str] = {}
-
-
-# contact surfaces live in their own module; imported here so this edit stays in one place
-from legsim.model.contacts import Ellipsoid, EllipsoidContact, PlaneContact, check_contacts
-
-# soft tissues live in their own module; imported here so this edit stays in one place
-from legsim.model.tissues import AchillesTendon, Belt, check_tissues
-# injury criteria and risk functions likewise (legsim.model.injury)
-from legsim.model.injury import InjurySection  # noqa: E402
 
 
 class Model(BaseModel):

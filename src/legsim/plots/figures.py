@@ -8,7 +8,7 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
 PAPER_FIGURES = (
     ("fig5_tibia_compression.png", "tibia_compression_N", "tibia compression (N)",

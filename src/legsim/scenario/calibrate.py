@@ -130,14 +130,14 @@ def write(name: str, values: dict) -> None:
     text = path.read_text()
     for key in ("rotation_y_deg", "harness_N", "velocity_m_s", "rise_ms", "stroke_mm"):
         text, count = re.subn(rf"^({key} = )[-0-9.eE+]+", rf"\g<1>{values[key]}", text,
-                              flags=re.M)
+                              flags=re.MULTILINE)
         if count != 1:
             raise ValueError(f"{path.name}: expected one {key} line, found {count}")
     note = (f"# calibrated by python -m legsim.scenario.calibrate: peak residual "
             f"{100 * values['peak_residual']:+.2f} %, onset-rate residual "
             f"{100 * values['rate_residual']:+.2f} %, ankle at t = 0 "
             f"{values['ankle_at_0_deg']:.2f} deg, tibia preload {values['tibia_preload_N']:.1f} N")
-    text = re.sub(r"^# calibrated by python -m legsim.scenario.calibrate.*\n", "", text, flags=re.M)
+    text = re.sub(r"^# calibrated by python -m legsim.scenario.calibrate.*\n", "", text, flags=re.MULTILINE)
     text = text.replace("[footplate.pulse]", note + "\n[footplate.pulse]", 1)
     path.write_text(text)
 

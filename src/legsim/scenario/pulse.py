@@ -60,7 +60,7 @@ class Pulse:
         # velocity: half-cosine up, hold, half-cosine down
         vel = v_max * (0.5 * (1 - np.cos(math.pi * up)) - 0.5 * (1 - np.cos(math.pi * down)))
         # displacement: the exact integral of that velocity
-        ramp = lambda s: 0.5 * rise * (s - np.sin(math.pi * s) / math.pi)  # noqa: E731
+        ramp = lambda s: 0.5 * rise * (s - np.sin(math.pi * s) / math.pi)
         disp = v_max * (ramp(up) + np.clip(np.minimum(t, t_d) - rise, 0.0, None)
                         + rise * down - ramp(down))
         vel = np.where(t < 0.0, 0.0, vel)
