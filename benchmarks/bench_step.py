@@ -2,10 +2,12 @@
 
 Run:  python benchmarks/bench_step.py [--steps N] [--repeat R] [--json]
 
-Prints, from one run on this machine: the bare MuJoCo step (the same MjModel, our forces off),
-the full legsim step (mj_step1, the force kernel, mj_step2, state commit), their ratio, and the
-force overhead relative to the bare step. Medians of R repeats; the machine is shared, so compare
-ratios measured in the same run only.
+Prints, from one run on this machine: the bare MuJoCo step of the same MjModel (our forces off;
+``mj_step`` taking N steps in one call, and a Python loop of ``mj_step1`` + ``mj_step2``), the
+legsim step with every force family (the compiled loop, and the plain Python loop it replaced),
+their ratios, and the force overhead ``(legsim - bare) / bare``. Each repeat times every variant
+once, interleaved, on a fresh engine; the numbers are medians of the repeats. The machine is
+shared: compare ratios measured in the same run only. ``benchmarks/run.py`` includes this.
 """
 
 from __future__ import annotations
@@ -22,17 +24,28 @@ from legsim.engine.step import Engine
 from legsim.model.loader import load_model
 from legsim.scenario.run import GRAVITY
 
+#: steps between snapshots, as the built-in scenarios record (10 kHz at 1e-5 s)
+RECORD_EVERY = 10
 
-def _engine():
-    engine = Engine(build(load_model(), gravity=GRAVITY))
+
+def fresh_engine(model=None) -> Engine:
+    """The built-in leg, seated (knee 57 deg, hip free), about to swing under gravity."""
+    engine = Engine(build(model or load_model(), gravity=GRAVITY))
     engine.set_coordinate("knee", "rotation", 1.0)
     engine.set_coordinate("hip", "rotation", -2.57)
     engine.forward()
     return engine
 
 
+def bare_native(engine, n):
+    """MuJoCo alone, n steps in one ``mj_step`` call [s per step]."""
+    start = time.perf_counter()
+    mujoco.mj_step(engine.mj, engine.data, nstep=n)
+    return (time.perf_counter() - start) / n
+
+
 def bare_loop(engine, n):
-    """The same model stepped by MuJoCo alone, one Python call per step (as legsim steps)."""
+    """MuJoCo alone, one ``mj_step1`` + ``mj_step2`` per Python iteration [s per step]."""
     m, d = engine.mj, engine.data
     start = time.perf_counter()
     for _ in range(n):
@@ -41,18 +54,50 @@ def bare_loop(engine, n):
     return (time.perf_counter() - start) / n
 
 
-def bare_native(engine, n):
-    """MuJoCo stepping n steps in one call (no Python per step)."""
-    m, d = engine.mj, engine.data
+def legsim_loop(engine, n, compiled=True):
+    """legsim with every force family, recording every RECORD_EVERY steps [s per step]."""
+    engine.compiled = compiled
     start = time.perf_counter()
-    mujoco.mj_step(m, d, nstep=n)
+    engine.advance(n * engine.dt, RECORD_EVERY)
     return (time.perf_counter() - start) / n
 
 
-def legsim_loop(engine, n):
-    start = time.perf_counter()
-    engine.advance(n * engine.dt)
-    return (time.perf_counter() - start) / n
+def step_costs(steps: int = 20000, repeat: int = 5) -> dict:
+    """Medians [us per step] of every variant, their ratios and the force overheads."""
+    model = load_model()
+    warm = fresh_engine(model)
+    warm.advance(10 * warm.dt, RECORD_EVERY)  # JIT from the cache
+    variants = {"bare_mj_step_nstep_us": lambda e: bare_native(e, steps),
+                "bare_step1_step2_us": lambda e: bare_loop(e, steps),
+                "legsim_step_us": lambda e: legsim_loop(e, steps),
+                "legsim_plain_loop_step_us": lambda e: legsim_loop(e, steps // 5, False)}
+    runs = {key: [] for key in variants}
+    for _ in range(repeat):
+        for key, run in variants.items():
+            runs[key].append(1e6 * run(fresh_engine(model)))
+    med = {key: statistics.median(values) for key, values in runs.items()}
+    bare, loop, legsim = (med["bare_mj_step_nstep_us"], med["bare_step1_step2_us"],
+                          med["legsim_step_us"])
+    med["ratio_legsim_to_bare"] = legsim / bare
+    med["force_overhead_per_bare_step"] = (legsim - bare) / bare
+    med["force_overhead_per_bare_loop_step"] = (legsim - loop) / loop
+    med["plain_loop_force_overhead_per_bare_step"] = (med["legsim_plain_loop_step_us"]
+                                                      - bare) / bare
+    med["steps"], med["repeat"] = steps, repeat
+    med["families"] = [name for name, _ in warm.forces.families()]
+    return med
+
+
+def report(med: dict) -> str:
+    lines = [(f"step cost: {med['steps']} steps per run, median of {med['repeat']}; "
+              f"families {', '.join(med['families'])}")]
+    for key in ("bare_mj_step_nstep_us", "bare_step1_step2_us", "legsim_step_us",
+                "legsim_plain_loop_step_us"):
+        lines.append(f"  {key:<40}{med[key]:8.2f} us/step ({1e6 / med[key]:8.0f} steps/s)")
+    for key in ("ratio_legsim_to_bare", "force_overhead_per_bare_step",
+                "force_overhead_per_bare_loop_step", "plain_loop_force_overhead_per_bare_step"):
+        lines.append(f"  {key:<40}{med[key]:8.2f}")
+    return "\n".join(lines)
 
 
 def main(argv=None):
@@ -61,26 +106,8 @@ def main(argv=None):
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     args = p.parse_args(argv)
-    engine = _engine()
-    engine.advance(10 * engine.dt)  # JIT from cache, warm-up
-    runs = {"bare_mj_step_nstep_us": [], "bare_step1_step2_us": [], "legsim_step_us": []}
-    for _ in range(args.repeat):
-        runs["bare_mj_step_nstep_us"].append(1e6 * bare_native(_engine(), args.steps))
-        runs["bare_step1_step2_us"].append(1e6 * bare_loop(_engine(), args.steps))
-        runs["legsim_step_us"].append(1e6 * legsim_loop(_engine(), args.steps))
-    med = {k: statistics.median(v) for k, v in runs.items()}
-    med["ratio_legsim_to_bare_loop"] = med["legsim_step_us"] / med["bare_step1_step2_us"]
-    med["force_overhead_per_bare_step"] = (med["legsim_step_us"] - med["bare_step1_step2_us"]) / \
-        med["bare_step1_step2_us"]
-    med["families"] = [name for name, _ in _engine().forces.families()]
-    if args.json:
-        print(json.dumps(med, indent=2))
-        return
-    print(f"steps per run {args.steps}, median of {args.repeat}; families: {med['families']}")
-    for key in ("bare_mj_step_nstep_us", "bare_step1_step2_us", "legsim_step_us"):
-        print(f"  {key:<32}{med[key]:8.2f} us/step  ({1e6 / med[key]:9.0f} steps/s)")
-    print(f"  legsim / bare loop               {med['ratio_legsim_to_bare_loop']:8.2f}")
-    print(f"  force overhead / bare step       {med['force_overhead_per_bare_step']:8.2f}")
+    med = step_costs(args.steps, args.repeat)
+    print(json.dumps(med, indent=2) if args.json else report(med))
 
 
 if __name__ == "__main__":

@@ -13,6 +13,10 @@ One step, exactly as the plain loop in :mod:`legsim.engine.step` takes it::
 States advance only on accepted steps: a step whose kernel returns a non-zero status ends the
 call before ``mj_step2`` and before the commit, as in the plain loop.
 
+MuJoCo's sensors and energy are computed on recorded steps and on the last step of an advance
+only (``m.opt`` flags switched from compiled code, restored after every call): nothing else reads
+them and nothing they compute feeds the dynamics, so the trajectory is the same bit for bit.
+
 What a scenario changes during a run (the footplate, the rig load magnitudes) is computed ahead
 for a window of steps by the ``prescribe`` method of ``Engine.on_step`` (see
 :class:`~legsim.engine.step.Engine`) and applied here step by step. A ``stop`` callback is
@@ -21,10 +25,11 @@ Python: with one, a call ends after each recorded step so that ``stop`` sees tha
 
 from __future__ import annotations
 
+import mujoco
 import numba
 import numpy as np
 
-from legsim.engine.native import as_pointer, borrowed, mj_step1, mj_step2
+from legsim.engine.native import as_pointer, borrowed, int32_at, mj_step1, mj_step2, option_flags
 from legsim.engine.recording import Segment, row_layout
 from legsim.forces.kernel import (
     ARG_B_OUT,
@@ -46,9 +51,11 @@ from legsim.forces.rig_loads import MAGNITUDE
 WINDOW = 4096
 #: status of a call that ended on a runaway or non-finite speed at a recorded step
 RUNAWAY = -1
+#: offsets of the option flags in the mjModel struct (libmujoco's layout: found once)
+_FLAG_OFFSETS: list[tuple[int, int]] = []
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _speeds_ok(qvel, limit):
     for v in qvel:
         if not abs(v) < limit:  # NaN fails too
@@ -56,7 +63,7 @@ def _speeds_ok(qvel, limit):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _record_state(rec, row, time, args, energy, xquat, eq_active):
     rec[0][row] = time
     rec[1][row] = args[ARG_QPOS]
@@ -76,7 +83,7 @@ def _record_state(rec, row, time, args, energy, xquat, eq_active):
 @numba.njit(cache=True)
 def run_steps(model, data, steps, first_step, time, dt, record_every, stop_at_record,
               runaway_speed, kernel_args, mj_arrays, plate_plan, rig_plan, prescribed,
-              record, row):
+              record, row, flags, all_stages, lean_stages, last_complete):
     """Take up to ``steps`` steps of the engine whose MjModel/MjData live at ``model``/``data``.
 
     Parameters
@@ -105,6 +112,15 @@ def run_steps(model, data, steps, first_step, time, dt, record_every, stop_at_re
         The arrays of a recording segment, in ``recording.FIELDS`` order.
     row : int
         First free row of ``record``.
+    flags : (int, int)
+        Byte offsets of ``opt.disableflags`` and ``opt.enableflags`` in the mjModel struct
+        (``native.option_flags``; negative: leave the flags alone).
+    all_stages, lean_stages : (int, int)
+        (disableflags, enableflags) of steps that record (sensors and energy on) and of steps
+        that do not (off: nothing reads them, and nothing they compute feeds the dynamics).
+    last_complete : bool
+        The last step computes all stages too (it ends the advance: ``d.sensordata`` and
+        ``d.energy`` are left as the plain loop leaves them).
 
     Returns
     -------
@@ -117,14 +133,20 @@ def run_steps(model, data, steps, first_step, time, dt, record_every, stop_at_re
     energy, xquat, eq_active, sensordata = borrowed(mj_arrays)
     rec = borrowed(record)
     qvel, plate, rig_f = args[ARG_QVEL], args[ARG_PLATE], args[ARG_RIG_F]
+    switch = flags[0] >= 0 and flags[1] >= 0
+    disable = numba.carray(int32_at(model + max(flags[0], 0)), (1,))
+    enable = numba.carray(int32_at(model + max(flags[1], 0)), (1,))
     for k in range(steps):
+        recorded = record_every > 0 and (first_step + k) % record_every == 0
+        if switch:
+            stages = all_stages if recorded or (last_complete and k == steps - 1) else lean_stages
+            disable[0], enable[0] = stages[0], stages[1]
         mj_step1(m, d)
         if prescribed:
             for c in range(plate.shape[0]):
                 plate[c] = plate_plan[k, c]
             for r in range(rig_f.shape[0]):
                 rig_f[r, MAGNITUDE] = rig_plan[k, r]
-        recorded = record_every > 0 and (first_step + k) % record_every == 0
         status = evaluate_forces(time, dt, recorded, *args)
         if status != 0:
             return k, status, row, time
@@ -192,34 +214,49 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
     kernel_args = forces.arguments(d)
     mj_arrays = (d.energy, d.xquat, d.eq_active, d.sensordata)
     layout = row_layout(d, forces)
-    plans = Prescription(engine, min(n, WINDOW))
     idle = Segment(layout, 0)  # the record arrays of calls that record nothing
+    plans = Prescription(engine, min(n, WINDOW))
+    all_stages = (int(m.opt.disableflags), int(m.opt.enableflags))
+    lean_stages = (all_stages[0] | int(mujoco.mjtDisableBit.mjDSBL_SENSOR),
+                   all_stages[1] & ~int(mujoco.mjtEnableBit.mjENBL_ENERGY))
+    flags = _flag_offsets(m)
     pause = stop is not None and record_every > 0
     done = 0
-    while done < n:
-        steps = min(WINDOW, n - done)
-        if pause:  # up to and including the next recorded step
-            steps = min(steps, (-done) % record_every + 1)
-        rows = _records_in(done, steps, record_every)
-        segment = engine.snapshots.room(layout, rows) if rows else idle
-        plate_plan, rig_plan = plans.window(done, steps, n, d.time, dt)
-        first_row = segment.used
-        taken, status, segment.used, time = run_steps(
-            m._address, d._address, steps, done, d.time, dt, record_every, pause,
-            RUNAWAY_SPEED, kernel_args, mj_arrays, plate_plan, rig_plan, plans.active,
-            segment.fields(), segment.used)
-        done += taken
-        engine.steps += taken
-        if time != d.time:
-            raise RuntimeError(f"the compiled loop's clock ({time!r} s) left MuJoCo's "
-                               f"({d.time!r} s)")
-        if status > 0:
-            raise SimulationError(f"t = {d.time:.6f} s: {forces.describe_status(status)}")
-        if status == RUNAWAY:
-            engine._check(d.qvel)
-        if engine.progress is not None:
-            for t in segment.arrays["time"][first_row:segment.used]:
-                engine.progress(float(t))
-        if pause and segment.used > first_row and stop(engine):
-            return True
-    return False
+    try:
+        while done < n:
+            steps = min(WINDOW, n - done)
+            if pause:  # up to and including the next recorded step
+                steps = min(steps, (-done) % record_every + 1)
+            rows = _records_in(done, steps, record_every)
+            segment = engine.snapshots.room(layout, rows) if rows else idle
+            plate_plan, rig_plan = plans.window(done, steps, n, d.time, dt)
+            first_row = segment.used
+            taken, status, segment.used, time = run_steps(
+                m._address, d._address, steps, done, d.time, dt, record_every, pause,
+                RUNAWAY_SPEED, kernel_args, mj_arrays, plate_plan, rig_plan, plans.active,
+                segment.fields(), segment.used, flags, all_stages, lean_stages,
+                done + steps == n)
+            done += taken
+            engine.steps += taken
+            if time != d.time:  # MuJoCo resets the data on a NaN or huge acceleration
+                raise SimulationError(f"t = {time:.6f} s: MuJoCo reset the state (its clock "
+                                      f"reads {d.time!r} s); see its warnings")
+            if status > 0:
+                raise SimulationError(f"t = {d.time:.6f} s: {forces.describe_status(status)}")
+            if status == RUNAWAY:
+                engine._check(d.qvel)
+            if engine.progress is not None:
+                for t in segment.arrays["time"][first_row:segment.used]:
+                    engine.progress(float(t))
+            if pause and segment.used > first_row and stop(engine):
+                return True
+        return False
+    finally:
+        m.opt.disableflags, m.opt.enableflags = all_stages
+
+
+def _flag_offsets(m) -> tuple[int, int]:
+    """``native.option_flags``, found on the first model stepped in this process."""
+    if not _FLAG_OFFSETS:
+        _FLAG_OFFSETS.append(option_flags(m))
+    return _FLAG_OFFSETS[0]

@@ -1,11 +1,15 @@
-"""What the compiled step loop needs from outside numba: MuJoCo's step functions and borrowed arrays.
+"""What the compiled step loop needs from outside numba: MuJoCo's step functions, raw views.
 
 ``mj_step1`` and ``mj_step2`` are libmujoco's own functions, declared to numba as external
 symbols (``legsim_mj_step1``, ``legsim_mj_step2``) that are registered with LLVM when this
 module is imported. Compiled code calls them by name rather than by a baked-in address, so the
 functions that call them can be cached on disk and loaded in the next process. They take the
-addresses of an ``MjModel`` and an ``MjData`` (``m._address``, ``d._address``), which must
-belong to the same libmujoco as the Python bindings (checked here: same file).
+addresses of an ``MjModel`` and an ``MjData`` (``m._address``, ``d._address``). The library is
+the file beside the bindings, so ``dlopen`` returns the instance they have already loaded.
+
+``option_flags(m)`` locates ``m.opt.disableflags`` and ``m.opt.enableflags`` inside the
+``mjModel`` struct, so that compiled code can switch the sensors and the energy off on steps that
+record nothing (``int32_at``).
 
 ``borrowed(arrays)`` returns the same arrays (one, or a tuple) without numba's reference count:
 inside a compiled function that holds the originals for its whole run, this removes the atomic
@@ -21,6 +25,7 @@ import os
 
 import llvmlite.binding as llvm
 import mujoco
+import numpy as np
 from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
@@ -97,3 +102,44 @@ def borrowed(typingctx, value):
             return out
         return value(value), codegen
     return None
+
+
+@intrinsic
+def int32_at(typingctx, address):
+    """An integer address as an ``int32*`` (for ``numba.carray``)."""
+    if not isinstance(address, types.Integer):
+        return None
+    pointer = types.CPointer(types.int32)
+
+    def codegen(context, builder, sig, args):
+        return builder.inttoptr(args[0], context.get_value_type(pointer))
+
+    return pointer(address), codegen
+
+
+#: bytes of the mjModel struct searched for the option flags (the sizes, then mjOption)
+_SEARCHED = 2048
+_MARKERS = (0x2A5A5A5A, 0x15A5A5A5)
+
+
+def _offset_of(model, name: str) -> int | None:
+    """Byte offset of the int field ``opt.<name>`` in the mjModel struct: the one place that
+    shows each of two marker values written through the bindings (None if not exactly one)."""
+    saved = getattr(model.opt, name)
+    found = None
+    try:
+        for marker in _MARKERS:
+            setattr(model.opt, name, marker)
+            words = np.frombuffer(ctypes.string_at(model._address, _SEARCHED), dtype=np.int32)
+            hits = set((np.flatnonzero(words == marker) * 4).tolist())
+            found = hits if found is None else found & hits
+    finally:
+        setattr(model.opt, name, saved)
+    return found.pop() if len(found) == 1 else None
+
+
+def option_flags(model) -> tuple[int, int]:
+    """Byte offsets of ``opt.disableflags`` and ``opt.enableflags`` in ``model``'s struct,
+    or (-1, -1) when they cannot be located unambiguously."""
+    disable, enable = _offset_of(model, "disableflags"), _offset_of(model, "enableflags")
+    return (-1, -1) if disable is None or enable is None else (disable, enable)

@@ -3,11 +3,14 @@
 A snapshot is what the step loop records every ``record_every`` steps: the state at the start of
 the step and what the step computed from it (field names and shapes per row)::
 
-    time ()            d.time [s]                 energy (2,)         gravity potential, kinetic [J]
-    qpos (nq,)         coordinates                xpos (nbody, 3)     body frame origins [m]
-    qvel (nv,)         velocities                 xquat (nbody, 4)    body orientations
-    eq_active (neq,)   lock flags (uint8)         plate (9,)          footplate point, normal, velocity
-    restraint, belt, plane_contact, ellipsoid_contact, rig           each family's ``out`` rows
+    time ()             d.time [s]
+    qpos (nq,)          coordinates [rad or m; quaternions for balls]
+    qvel (nv,)          velocities [rad/s or m/s]
+    energy (2,)         gravity potential, kinetic [J]
+    xpos (nbody, 3)     body frame origins [m];  xquat (nbody, 4): body orientations
+    eq_active (neq,)    lock flags (uint8)
+    restraint, belt, plane_contact, ellipsoid_contact, rig:  each family's ``out`` rows
+    plate (9,)          footplate point [m], normal, velocity [m/s]
     sensor (nsensordata,)  sensors, computed by mj_step2 for the state at the step's start
 
 Rows live in segments of ``SEGMENT_ROWS`` (or more); ``stacked`` joins one field over all rows,

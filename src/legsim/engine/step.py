@@ -3,27 +3,42 @@
 One step::
 
     mj_step1            kinematics and velocities of the state at t
+    on_step             the scenario moves the footplate, ramps the rig loads
     ForceSystem         every force element -> qfrc_applied, xfrc_applied (trial states)
     mj_step2            semi-implicit Euler to t + dt (locks are joint equalities)
     commit              the step is accepted: hysteresis, Maxwell and energy states advance
 
 The loop records a snapshot every ``record_every`` steps and stops with a
 :class:`SimulationError` naming the element and the time when the run goes unstable.
+
+Two loops take these steps: the compiled one (:mod:`legsim.engine.loop`, many steps per call,
+used whenever ``on_step`` is None or prescribes ahead) and the plain Python one here, the
+reference, used for any other ``on_step`` callable or when ``Engine.compiled`` is False. Both
+give the same numbers (tests/engine/test_fast_path.py).
 """
 
 from __future__ import annotations
 
 import math
 import time as wallclock
+import warnings
 
 import mujoco
 import numpy as np
 
 from legsim.engine.build import BuiltModel
+from legsim.engine.recording import Recording, row_layout
 from legsim.forces.kernel import ForceSystem
 
 #: speeds beyond which a run is declared a runaway [rad/s or m/s]
 RUNAWAY_SPEED = 1.0e4
+
+try:  # the compiled loop needs libmujoco's own step functions
+    from legsim.engine.loop import advance_compiled
+except ImportError as exc:  # pragma: no cover - a mujoco install without its shared library
+    advance_compiled = None
+    warnings.warn(f"legsim: the compiled step loop is unavailable ({exc}); stepping in Python",
+                  RuntimeWarning, stacklevel=1)
 
 
 class SimulationError(RuntimeError):
@@ -31,7 +46,21 @@ class SimulationError(RuntimeError):
 
 
 class Engine:
-    """A built model, its MuJoCo data and force system, stepped together."""
+    """A built model, its MuJoCo data and force system, stepped together.
+
+    ``on_step`` lets a scenario change the footplate and the rig loads during a run, either
+
+    * an object with ``prescribe(engine, times, plate, rig_force)``: it fills, for the steps
+      starting at ``times`` (n,) [s], the footplate rows ``plate`` (n, 9: point [m], normal
+      toward the foot, velocity [m/s], world) and the rig load magnitudes ``rig_force``
+      (n, nrig) [N], both pre-filled with the current values. Called once per window of up to
+      ``loop.WINDOW`` steps, before they are taken; the compiled loop applies the rows step by
+      step. Such an object may also be callable (used by the plain loop);
+    * any other callable ``f(engine)``, run after ``mj_step1`` of every step (plain loop).
+
+    After an advance, ``forces.plane_contacts.plate`` and the rig magnitudes hold the values of
+    the last step taken, whichever loop took it.
+    """
 
     def __init__(self, built: BuiltModel, forces: ForceSystem | None = None, rig_loads=()):
         self.built = built
@@ -42,9 +71,10 @@ class Engine:
         self.dt = float(self.mj.opt.timestep)
         self.steps = 0
         self.wall_s = 0.0
-        self.snapshots: list[dict] = []
-        self.on_step = None  # optional f(engine) -> None, run before the forces each step
+        self.snapshots = Recording()
+        self.on_step = None  # None, a callable f(engine), or an object with prescribe(...)
         self.progress = None  # optional f(time_s) -> None, called at every snapshot
+        self.compiled = advance_compiled is not None  # False: the plain loop (the reference)
 
     # -- state ------------------------------------------------------------------------------
     def set_coordinate(self, joint: str, dof: str, value: float, rate: float = 0.0):
@@ -86,36 +116,47 @@ class Engine:
         ``stop(engine) -> bool`` is checked at every snapshot and ends the advance early.
         Returns True when stopped early.
         """
-        m, d, forces, dt = self.mj, self.data, self.forces, self.dt
-        n = int(round(duration / dt))
+        n = round(duration / self.dt)
         start = wallclock.perf_counter()
-        qvel = d.qvel
         try:
-            for i in range(n):
-                mujoco.mj_step1(m, d)
-                if self.on_step is not None:
-                    self.on_step(self)
-                record = bool(record_every) and i % record_every == 0
-                status = forces.evaluate(d, dt, record)
-                if status:
-                    raise SimulationError(f"t = {d.time:.6f} s: {forces.describe_status(status)}")
-                if record:
-                    snap = self._state_snapshot()
-                mujoco.mj_step2(m, d)
-                forces.commit()
-                self.steps += 1
-                if record:
-                    # the sensors computed in mj_step2 belong to the state at the step's start
-                    snap["sensor"] = d.sensordata.copy()
-                    self.snapshots.append(snap)
-                    self._check(qvel)
-                    if self.progress is not None:
-                        self.progress(snap["time"])
-                    if stop is not None and stop(self):
-                        return True
-            self._check(qvel)
+            if self.compiled and (self.on_step is None or hasattr(self.on_step, "prescribe")):
+                stopped = advance_compiled(self, n, record_every, stop)
+            else:
+                stopped = self._advance_plain(n, record_every, stop)
+            if not stopped:
+                self._check(self.data.qvel)
         finally:
             self.wall_s += wallclock.perf_counter() - start
+        return stopped
+
+    def _advance_plain(self, n: int, record_every: int, stop) -> bool:
+        """The reference loop: one Python iteration per step."""
+        m, d, forces, dt = self.mj, self.data, self.forces, self.dt
+        layout = row_layout(d, forces)
+        qvel = d.qvel
+        for i in range(n):
+            mujoco.mj_step1(m, d)
+            if self.on_step is not None:
+                self.on_step(self)
+            record = bool(record_every) and i % record_every == 0
+            status = forces.evaluate(d, dt, record)
+            if status:
+                raise SimulationError(f"t = {d.time:.6f} s: {forces.describe_status(status)}")
+            if record:
+                segment = self.snapshots.room(layout, 1)
+                self._state_snapshot(segment, segment.used)
+            mujoco.mj_step2(m, d)
+            forces.commit()
+            self.steps += 1
+            if record:
+                # the sensors computed in mj_step2 belong to the state at the step's start
+                segment.arrays["sensor"][segment.used] = d.sensordata
+                segment.used += 1
+                self._check(qvel)
+                if self.progress is not None:
+                    self.progress(float(segment.arrays["time"][segment.used - 1]))
+                if stop is not None and stop(self):
+                    return True
         return False
 
     def _check(self, qvel):
@@ -140,17 +181,16 @@ class Engine:
                 return f"fastest coordinate {dof.mj_name}"
         return f"degree of freedom {fastest}"
 
-    def _state_snapshot(self) -> dict:
-        """State, element outputs and energies at the start of the current step."""
-        d = self.data
-        snap = {"time": float(d.time), "qpos": d.qpos.copy(), "qvel": d.qvel.copy(),
-                "energy": d.energy.copy(), "xpos": d.xpos.copy(), "xquat": d.xquat.copy(),
-                "eq_active": d.eq_active.copy()}
+    def _state_snapshot(self, segment, row: int) -> None:
+        """State, element outputs and energies at the start of the current step into a row."""
+        d, rows = self.data, segment.arrays
+        rows["time"][row] = d.time
+        for name in ("qpos", "qvel", "energy", "xpos", "xquat", "eq_active"):
+            rows[name][row] = getattr(d, name)
         for family, table in self.forces.families():
-            snap[family] = table.out.copy()
-        snap["plate"] = self.forces.plane_contacts.plate.copy()
-        return snap
+            rows[family][row] = table.out
+        rows["plate"][row] = self.forces.plane_contacts.plate
 
     def stacked(self, key: str) -> np.ndarray:
         """A snapshot field over all snapshots, stacked along axis 0."""
-        return np.stack([s[key] for s in self.snapshots])
+        return self.snapshots.stacked(key)

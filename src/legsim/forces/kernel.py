@@ -4,6 +4,10 @@
 :class:`~legsim.engine.build.BuiltModel`) and the one compiled function that evaluates them all
 between ``mj_step1`` and ``mj_step2``.
 
+The compiled step loop (:mod:`legsim.engine.loop`) calls ``evaluate_forces`` with the tuple of
+``ForceSystem.arguments`` (its layout is ``KERNEL_ARGUMENTS``) and picks arrays out of it by the
+``ARG_*`` positions.
+
 The force-element contract, shared by every family (joint restraints, belts, plane contacts,
 ellipsoid contacts, rig loads):
 
@@ -13,7 +17,9 @@ ellipsoid contacts, rig loads):
    about the body's centre of mass, for everything that acts on a body, so that the bracket load
    cells read right).
 3. Internal states (hysteresis peaks, Maxwell elongations, warm starts, dissipated energy) are
-   written to ``next_state`` as a trial; the engine calls ``commit()`` once the step is accepted.
+   written to ``next_state`` as a trial; once the step is accepted (after ``mj_step2``) the
+   engine copies ``next_state`` into ``state``: ``commit()`` in the plain loop,
+   ``commit_states`` in the compiled one, so a table's commit must be nothing but that copy.
 4. Each element writes its channels into its row of ``out`` (force, stored and dissipated energy
    included), so results never need a second evaluation; energies may be skipped on steps that are
    not recorded (``with_energy``).
@@ -94,7 +100,7 @@ def evaluate_forces(time, dt, with_energy, qpos, qvel, xpos, xmat, xipos, cvel, 
     return 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _accept(state, next_state):
     for r in range(state.shape[0]):
         for c in range(state.shape[1]):
@@ -158,6 +164,7 @@ class ForceSystem:
                       e.i_par, e.f_par, e.shapes, e.state, e.next_state, e.out, e.work,
                       g.i_par, g.f_par, g.state, g.next_state, g.out,
                       data.qfrc_applied, data.xfrc_applied)
+        assert len(self._args) == len(KERNEL_ARGUMENTS)
         self._data = data
 
     def evaluate(self, data, dt: float, with_energy: bool = True) -> int:

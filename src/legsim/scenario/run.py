@@ -102,10 +102,14 @@ def _plantar_penetrations(engine: Engine, normal: np.ndarray, point: np.ndarray)
 
 
 class _Plate:
-    """The footplate's motion: approach, hold, pulse (positions along TRAVEL)."""
+    """The footplate's motion, a function of time: approach, then hold plus the pulse.
+
+    Positions are displacements u along TRAVEL from ``origin``. ``prescribe`` fills a window of
+    steps for the engine's compiled loop; calling the object sets one step (the plain loop).
+    """
 
     def __init__(self, engine, scenario, normal):
-        self.engine, self.normal = engine, normal
+        self.normal = normal
         self.table = engine.forces.plane_contacts
         gap = scenario.positioning.approach_gap_mm * 1e-3
         deepest = float(np.max(_plantar_penetrations(engine, normal, np.zeros(3))))
@@ -115,26 +119,53 @@ class _Plate:
         self.hold_at = None  # displacement where the approach stopped
         self.pulse = scenario.footplate.pulse.build()
 
-    def __call__(self, engine):
-        t = engine.data.time
-        if t >= 0.0 and self.hold_at is not None:
-            u, v = self.pulse(t)
-            u, v = float(u) + self.hold_at, float(v)
-        elif self.hold_at is not None:
-            u, v = self.hold_at, 0.0
-        else:
+    def motion(self, t):
+        """(u [m], du/dt [m/s]) at times ``t`` (array)."""
+        t = np.asarray(t, dtype=float)
+        if self.hold_at is None:  # constant acceleration toward the foot
             tau = t - self.t_start
-            u, v = 0.5 * self.accel * tau * tau, self.accel * tau
-        self.table.set_plate(self.origin + u * TRAVEL, self.normal, v * TRAVEL)
-        self.displacement = u
+            return 0.5 * self.accel * tau * tau, self.accel * tau
+        u, v = self.pulse(t)  # zero before t = 0: the plate holds where it stopped
+        return u + self.hold_at, v
+
+    def prescribe(self, engine, times, plate, rig_force):
+        u, v = self.motion(times)
+        plate[:, 0:3] = self.origin + u[:, None] * TRAVEL
+        plate[:, 3:6] = self.normal
+        plate[:, 6:9] = v[:, None] * TRAVEL
+
+    def __call__(self, engine):
+        u, v = self.motion(np.array([engine.data.time]))
+        self.table.set_plate(self.origin + u[0] * TRAVEL, self.normal, v[0] * TRAVEL)
 
     def stop(self):
-        self.hold_at = self.displacement
+        """Hold the plate where the last step left it."""
+        self.hold_at = float((self.table.plate[0:3] - self.origin) @ TRAVEL)
 
 
-def _ramp(fraction: float) -> float:
-    f = min(max(fraction, 0.0), 1.0)
-    return 0.5 * (1.0 - math.cos(math.pi * f))
+class _RigRamp:
+    """The harness and bracing forces rising over the ramp, with the plate held."""
+
+    def __init__(self, plate, rig, t_contact, ramp_s, harness_n, bracing_n):
+        self.plate, self.rig = plate, rig
+        self.t0, self.ramp = t_contact, ramp_s
+        self.harness, self.bracing = harness_n, bracing_n
+
+    def share(self, t):
+        f = np.clip((np.asarray(t, dtype=float) - self.t0) / self.ramp, 0.0, 1.0)
+        return 0.5 * (1.0 - np.cos(np.pi * f))
+
+    def prescribe(self, engine, times, plate, rig_force):
+        self.plate.prescribe(engine, times, plate, rig_force)
+        s = self.share(times)
+        rig_force[:, self.rig.row("harness")] = s * self.harness
+        rig_force[:, self.rig.row("bracing")] = s * self.bracing
+
+    def __call__(self, engine):
+        self.plate(engine)
+        s = float(self.share(engine.data.time))
+        self.rig.set_force("harness", s * self.harness)
+        self.rig.set_force("bracing", s * self.bracing)
 
 
 def _position(engine: Engine, scenario: Scenario, plate: _Plate, record_every: int,
@@ -162,16 +193,9 @@ def _position(engine: Engine, scenario: Scenario, plate: _Plate, record_every: i
     events.append(Event(t_contact, "heel and ball contact: footplate stopped"))
     engine.unlock(*HIP_KNEE)
     events.append(Event(t_contact, "hip and knee unlocked; harness mass released"))
-    ramp = pos.harness_ramp_ms * 1e-3
     rig = forces.rig
-
-    def load_rig(eng):
-        plate(eng)
-        s = _ramp((eng.data.time - t_contact) / ramp)
-        rig.set_force("harness", s * pre.harness_N)
-        rig.set_force("bracing", s * pre.bracing_N)
-
-    engine.on_step = load_rig
+    engine.on_step = _RigRamp(plate, rig, t_contact, pos.harness_ramp_ms * 1e-3, pre.harness_N,
+                              pre.bracing_N)
     engine.advance(pos.harness_lock_s - d.time, record_every)
     world = rig.point_world("harness", d.xpos, d.xmat)
     rig.set_force("harness", pre.harness_N)

@@ -1,0 +1,225 @@
+"""The compiled step loop against the plain Python loop, on real scenario segments.
+
+Both loops take the same steps (mj_step1, forces, mj_step2, commit) on deep copies of one
+engine; the plain loop runs the scenario's own per-step footplate callback, the compiled loop
+the same motion prescribed ahead. Every recorded field and every raw channel must agree to
+RELATIVE (the loops call the same compiled force kernel and the same libmujoco, so in practice
+they agree bit for bit; the tolerance only allows for an FMA contraction somewhere).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from legsim.engine import loop
+from legsim.engine.record import raw_result
+from legsim.engine.recording import FIELDS
+from legsim.engine.step import SimulationError
+from legsim.scenario import builtin
+from legsim.scenario.run import HIP_KNEE, TRAVEL, prepare
+from legsim.scenario.schema import scenario_from_dict
+
+RELATIVE = 1e-12
+#: a positioning phase of 60 ms instead of 0.7 s (the same phases, shorter), to keep tests fast
+SHORT_POSITIONING = {"start_s": -0.06, "approach_gap_mm": 1.0,
+                     "approach_acceleration_m_s2": 20.0, "harness_ramp_ms": 10.0,
+                     "harness_lock_s": -0.01}
+
+
+class PrescribedPlate:
+    """The scenario's footplate motion (``scenario.run._Plate``), prescribed ahead.
+
+    Callable for the plain loop (the scenario's own per-step code), ``prescribe`` for the
+    compiled one: the same three phases (approach, hold, pulse) for an array of step times.
+    """
+
+    def __init__(self, plate):
+        self.plate = plate
+        self.times = self.displacements = None  # of the last prescribed window
+
+    def __call__(self, engine):
+        self.plate(engine)
+
+    def stop(self, engine):
+        """Hold the plate where it was at the last step taken (``_Plate.stop``); that step is
+        the recorded one at which ``stop`` fired."""
+        if self.times is None:  # the per-step callback kept its displacement
+            self.plate.stop()
+            return
+        last = np.flatnonzero(self.times == engine.snapshots[-1]["time"])[0]
+        self.plate.hold_at = float(self.displacements[last])
+
+    def prescribe(self, engine, times, plate_rows, rig_rows):
+        p = self.plate
+        if p.hold_at is None:  # approaching with a constant acceleration
+            tau = times - p.t_start
+            u, v = 0.5 * p.accel * tau * tau, p.accel * tau
+        else:
+            pulse_u, pulse_v = p.pulse(times)
+            u = np.where(times >= 0.0, pulse_u + p.hold_at, p.hold_at)
+            v = np.where(times >= 0.0, pulse_v, 0.0)
+        self.times, self.displacements = times.copy(), u
+        plate_rows[:, 0:3] = p.origin + u[:, None] * TRAVEL
+        plate_rows[:, 3:6] = p.normal / np.linalg.norm(p.normal)
+        plate_rows[:, 6:9] = v[:, None] * TRAVEL
+
+
+class PrescribedHarnessRamp(PrescribedPlate):
+    """Plate held, harness force ramping in along a half cosine (``scenario.run.load_rig``)."""
+
+    def __init__(self, plate, t_contact, ramp_s, harness_N):
+        super().__init__(plate)
+        self.t_contact, self.ramp_s, self.harness_N = t_contact, ramp_s, harness_N
+
+    def _force(self, times):
+        f = np.clip((np.asarray(times) - self.t_contact) / self.ramp_s, 0.0, 1.0)
+        return 0.5 * (1.0 - np.cos(math.pi * f)) * self.harness_N
+
+    def __call__(self, engine):
+        self.plate(engine)
+        rig = engine.forces.rig
+        rig.f_par[rig.row("harness"), 6] = float(self._force(engine.data.time))
+
+    def prescribe(self, engine, times, plate_rows, rig_rows):
+        super().prescribe(engine, times, plate_rows, rig_rows)
+        rig_rows[:, engine.forces.rig.row("harness")] = self._force(times)
+
+
+def short_scenario():
+    data = builtin.load("low-force-dorsiflexed").model_dump()
+    data["positioning"] = SHORT_POSITIONING
+    return scenario_from_dict(data, label="short positioning")
+
+
+@pytest.fixture(scope="module")
+def prepared(model):
+    return prepare(model, short_scenario())
+
+
+def twins(engine):
+    """Two independent copies of an engine: (plain loop, compiled loop)."""
+    plain, compiled = copy.deepcopy(engine), copy.deepcopy(engine)
+    plain.compiled = False
+    return plain, compiled
+
+
+def assert_same_records(plain, compiled):
+    assert len(plain.snapshots) == len(compiled.snapshots) > 0
+    for field in FIELDS:
+        a, b = plain.stacked(field), compiled.stacked(field)
+        assert a.shape == b.shape and a.dtype == b.dtype, field
+        np.testing.assert_allclose(b, a, rtol=RELATIVE, atol=0.0, err_msg=field)
+    assert compiled.data.time == plain.data.time
+    np.testing.assert_allclose(compiled.data.qpos, plain.data.qpos, rtol=RELATIVE, atol=0.0)
+    for (family, a), (_, b) in zip(plain.forces.families(), compiled.forces.families()):
+        np.testing.assert_allclose(b.state, a.state, rtol=RELATIVE, atol=0.0, err_msg=family)
+
+
+@pytest.mark.parametrize("window", [loop.WINDOW, 64])
+def test_impact_segment_matches_plain_loop(prepared, window, monkeypatch):
+    """3 ms of the intrusion pulse after positioning: snapshots, channels, states, plate; in
+    one call, and in calls of 64 steps (windows and records across call boundaries)."""
+    monkeypatch.setattr(loop, "WINDOW", window)
+    scenario = prepared.scenario
+    plain, compiled = twins(prepared.engine)
+    compiled.on_step = PrescribedPlate(compiled.on_step)
+    steps = scenario.steps_per_sample
+    start = len(plain.snapshots)
+    for engine in (plain, compiled):
+        assert not engine.advance(3e-3, steps)
+    assert len(compiled.snapshots) - start == 30
+    assert compiled.steps - prepared.engine.steps == 300
+    assert_same_records(plain, compiled)
+    np.testing.assert_array_equal(compiled.forces.plane_contacts.plate,
+                                  plain.forces.plane_contacts.plate)
+    # the plate moved: the pulse was applied, not a frozen plate
+    travel = compiled.stacked("plate")[start:, 0:3] @ TRAVEL
+    assert travel[-1] - travel[0] > 1e-3
+    a = raw_result(plain, scenario.name, scenario.output_rate_hz)
+    b = raw_result(compiled, scenario.name, scenario.output_rate_hz)
+    assert a.names() == b.names()
+    for name in a.names():
+        np.testing.assert_allclose(b[name], a[name], rtol=RELATIVE, atol=0.0, err_msg=name)
+
+
+def test_approach_with_stop_then_harness_ramp(model, prepared, monkeypatch):
+    """Positioning: locked hip and knee, the plate approaching until both pads carry 5 N
+    (a Python stop callback), then the harness ramping in (prescribed rig magnitudes);
+    prescribed windows of 1000 steps, so the approach crosses one."""
+    monkeypatch.setattr(loop, "WINDOW", 1000)
+    from legsim.engine.build import build
+    from legsim.engine.step import Engine
+    from legsim.forces.contact_ellipsoid import add_contact_geoms
+    from legsim.scenario.run import GRAVITY, _Plate, _rig_loads, place_leg, plate_normal
+
+    scenario = prepared.scenario
+    built = build(model, time_step=scenario.solver.time_step_s, gravity=GRAVITY,
+                  decorate=add_contact_geoms(model))
+    start = Engine(built, rig_loads=_rig_loads(built))
+    place_leg(start, scenario)
+    start.on_step = _Plate(start, scenario, plate_normal(start, scenario))
+    start.data.time = scenario.positioning.start_s
+    start.lock(*HIP_KNEE)
+    plain, compiled = twins(start)
+    for engine in (plain, compiled):
+        engine.on_step = PrescribedPlate(engine.on_step)
+    times = []
+
+    def in_contact(engine):
+        normal = engine.forces.plane_contacts.out[:, 0]
+        return normal[0] > 5.0 and max(normal[1], normal[2]) > 5.0
+
+    for engine in (plain, compiled):
+        engine.progress = times.append
+        assert engine.advance(0.03, scenario.steps_per_sample, stop=in_contact)
+    assert_same_records(plain, compiled)
+    assert times[:len(times) // 2] == times[len(times) // 2:]  # progress saw every snapshot
+    assert times[-1] == compiled.stacked("time")[-1]
+    t_contact = compiled.data.time
+    for engine in (plain, compiled):
+        engine.on_step.stop(engine)
+        engine.unlock(*HIP_KNEE)
+        engine.progress = None
+    ramp = {"t_contact": t_contact, "ramp_s": 0.01, "harness_N": scenario.preload.harness_N}
+    plain.on_step = PrescribedHarnessRamp(plain.on_step.plate, **ramp)
+    compiled.on_step = PrescribedHarnessRamp(compiled.on_step.plate, **ramp)
+    for engine in (plain, compiled):
+        assert not engine.advance(5e-3, scenario.steps_per_sample)
+    assert_same_records(plain, compiled)
+    harness = compiled.stacked("rig")[:, compiled.forces.rig.row("harness"), 0]
+    assert 0.0 < harness[-1] < scenario.preload.harness_N  # ramping, half way or so
+    np.testing.assert_array_equal(compiled.forces.rig.f_par, plain.forces.rig.f_par)
+
+
+def test_runaway_is_reported_alike(prepared):
+    """A leg thrown at 2e4 rad/s fails the speed check at the first snapshot, in both loops."""
+    messages = []
+    for engine in twins(prepared.engine):
+        engine.on_step = None
+        engine.data.qvel[0] = 2.0e4
+        with pytest.raises(SimulationError) as error:
+            engine.advance(1e-3, 10)
+        messages.append(str(error.value))
+        assert engine.steps == prepared.engine.steps + 1
+    assert messages[0] == messages[1]
+    assert "runaway speed" in messages[0]
+
+
+def test_kernel_failure_stops_before_the_step(prepared):
+    """A Cardan angle past its guard: the run stops before mj_step2 with the element named."""
+    results = []
+    for engine in twins(prepared.engine):
+        engine.on_step = None
+        ball = engine.built.ball_joints["midtarsal"]
+        p2 = math.radians(88.0)  # rotation about the intermediate Y' axis only
+        engine.data.qpos[ball.qpos:ball.qpos + 4] = (math.cos(p2 / 2), 0.0, math.sin(p2 / 2), 0.0)
+        time_before = engine.data.time
+        with pytest.raises(SimulationError, match="Cardan restraint") as error:
+            engine.advance(1e-3, 10)
+        assert engine.data.time == time_before  # the failing step was not taken
+        results.append((str(error.value), engine.steps))
+    assert results[0] == results[1]

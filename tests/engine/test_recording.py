@@ -1,0 +1,67 @@
+"""Snapshots in preallocated segments still read as a list of dicts, oldest first."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from legsim.engine.build import build
+from legsim.engine.recording import FIELDS, SEGMENT_ROWS, Recording, row_layout
+from legsim.engine.step import Engine
+
+
+@pytest.fixture(scope="module")
+def swung(skeleton):
+    """The bare skeleton released under gravity for 25 ms, recorded every 10 steps."""
+    engine = Engine(build(skeleton, gravity=(0.0, 0.0, -9.81)))
+    engine.set_coordinate("knee", "rotation", 1.0)
+    engine.advance(0.025, record_every=10)
+    return engine
+
+
+def test_rows_are_the_snapshot_times_in_order(swung):
+    snaps = swung.snapshots
+    assert len(snaps) == 250  # 2500 steps, every 10th recorded
+    times = swung.stacked("time")
+    np.testing.assert_allclose(np.diff(times), 10 * swung.dt, rtol=1e-9)
+    assert times[0] == 0.0 and snaps[-1]["time"] == times[-1]
+    # the knee falls: its coordinate changes between the first and the last snapshot
+    knee = swung.built.dof("knee", "rotation").qpos
+    assert abs(snaps[-1]["qpos"][knee] - snaps[0]["qpos"][knee]) > 1e-3
+
+
+def test_indexing_iteration_and_stacking_agree(swung):
+    snaps = swung.snapshots
+    assert set(snaps[0]) == set(FIELDS)
+    for field in ("qpos", "sensor", "belt", "eq_active"):
+        stacked = swung.stacked(field)
+        assert stacked.shape[0] == len(snaps)
+        np.testing.assert_array_equal(stacked[7], snaps[7][field])
+        np.testing.assert_array_equal(stacked[-1], snaps[-1][field])
+    assert [s["time"] for s in snaps] == list(swung.stacked("time"))
+    with pytest.raises(IndexError):
+        snaps[len(snaps)]
+
+
+def test_segments_fill_in_order_and_survive_a_deep_copy(swung):
+    recording = Recording()
+    layout = row_layout(swung.data, swung.forces)
+    first = recording.room(layout, 3)
+    first.used = SEGMENT_ROWS - 1
+    assert recording.room(layout, 1) is first  # one row still free
+    second = recording.room(layout, 2)
+    assert second is not first and len(recording.segments) == 2
+    twin = copy.deepcopy(swung)
+    assert len(twin.snapshots) == len(swung.snapshots)
+    np.testing.assert_array_equal(twin.stacked("qvel"), swung.stacked("qvel"))
+    twin.snapshots.segments[0].arrays["qvel"][0] += 1.0
+    assert not np.array_equal(twin.stacked("qvel"), swung.stacked("qvel"))
+
+
+def test_an_empty_recording_says_so():
+    recording = Recording()
+    assert not recording and len(recording) == 0
+    with pytest.raises(ValueError, match="no samples"):
+        recording.stacked("time")
