@@ -46,7 +46,7 @@ def describe(error: ValidationError) -> str:
                  others[0] if others and unit_mismatch else errors[0])
     msg = first["msg"].removeprefix("Value error, ")
     if first["type"] == "extra_forbidden":
-        msg = "unknown key (check its spelling against the model file's documentation)"
+        msg = "unknown key (check its spelling)"
     elif first["type"] == "missing":
         msg = "required key is missing"
     where = _location(first["loc"])
