@@ -6,7 +6,8 @@ Prints, from one run on this machine: the bare MuJoCo step of the same MjModel (
 ``mj_step`` taking N steps in one call, and a Python loop of ``mj_step1`` + ``mj_step2``), the
 legsim step with every force family (the compiled loop, and the plain Python loop it replaced),
 their ratios, and the force overhead ``(legsim - bare) / bare``. Each repeat times every variant
-once, interleaved, on a fresh engine; the numbers are medians of the repeats. The machine is
+once, interleaved, on a fresh engine; the numbers are medians of the repeats (the overhead is
+also given from the minima, the least disturbed repeats). The machine is
 shared: compare ratios measured in the same run only. ``benchmarks/run.py`` includes this.
 """
 
@@ -83,6 +84,12 @@ def step_costs(steps: int = 20000, repeat: int = 5) -> dict:
     med["force_overhead_per_bare_loop_step"] = (legsim - loop) / loop
     med["plain_loop_force_overhead_per_bare_step"] = (med["legsim_plain_loop_step_us"]
                                                       - bare) / bare
+    # minima: the least disturbed repeat of each, steadier on a busy machine than medians
+    low = {key: min(values) for key, values in runs.items()}
+    med["force_overhead_per_bare_step_of_minima"] = ((low["legsim_step_us"]
+                                                      - low["bare_mj_step_nstep_us"])
+                                                     / low["bare_mj_step_nstep_us"])
+    med["minima_us"] = low
     med["steps"], med["repeat"] = steps, repeat
     med["families"] = [name for name, _ in warm.forces.families()]
     return med
@@ -95,7 +102,8 @@ def report(med: dict) -> str:
                 "legsim_plain_loop_step_us"):
         lines.append(f"  {key:<40}{med[key]:8.2f} us/step ({1e6 / med[key]:8.0f} steps/s)")
     for key in ("ratio_legsim_to_bare", "force_overhead_per_bare_step",
-                "force_overhead_per_bare_loop_step", "plain_loop_force_overhead_per_bare_step"):
+                "force_overhead_per_bare_loop_step", "plain_loop_force_overhead_per_bare_step",
+                "force_overhead_per_bare_step_of_minima"):
         lines.append(f"  {key:<40}{med[key]:8.2f}")
     return "\n".join(lines)
 

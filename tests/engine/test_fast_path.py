@@ -1,8 +1,8 @@
 """The compiled step loop against the plain Python loop, on real scenario segments.
 
 Both loops take the same steps (mj_step1, forces, mj_step2, commit) on deep copies of one
-engine; the plain loop runs the scenario's own per-step footplate callback, the compiled loop
-the same motion prescribed ahead. Every recorded field and every raw channel must agree to
+engine; the plain loop calls the scenario's footplate object once per step, the compiled loop
+has it prescribe the same motion ahead (``prescribe``). Every recorded field and every raw channel must agree to
 RELATIVE (the loops call the same compiled force kernel and the same libmujoco, so in practice
 they agree bit for bit; the tolerance only allows for an FMA contraction somewhere).
 """
@@ -30,63 +30,27 @@ SHORT_POSITIONING = {"start_s": -0.06, "approach_gap_mm": 1.0,
                      "harness_lock_s": -0.01}
 
 
-class PrescribedPlate:
-    """The scenario's footplate motion (``scenario.run._Plate``), prescribed ahead.
-
-    Callable for the plain loop (the scenario's own per-step code), ``prescribe`` for the
-    compiled one: the same three phases (approach, hold, pulse) for an array of step times.
-    """
-
-    def __init__(self, plate):
-        self.plate = plate
-        self.times = self.displacements = None  # of the last prescribed window
-
-    def __call__(self, engine):
-        self.plate(engine)
-
-    def stop(self, engine):
-        """Hold the plate where it was at the last step taken (``_Plate.stop``); that step is
-        the recorded one at which ``stop`` fired."""
-        if self.times is None:  # the per-step callback kept its displacement
-            self.plate.stop()
-            return
-        last = np.flatnonzero(self.times == engine.snapshots[-1]["time"])[0]
-        self.plate.hold_at = float(self.displacements[last])
-
-    def prescribe(self, engine, times, plate_rows, rig_rows):
-        p = self.plate
-        if p.hold_at is None:  # approaching with a constant acceleration
-            tau = times - p.t_start
-            u, v = 0.5 * p.accel * tau * tau, p.accel * tau
-        else:
-            pulse_u, pulse_v = p.pulse(times)
-            u = np.where(times >= 0.0, pulse_u + p.hold_at, p.hold_at)
-            v = np.where(times >= 0.0, pulse_v, 0.0)
-        self.times, self.displacements = times.copy(), u
-        plate_rows[:, 0:3] = p.origin + u[:, None] * TRAVEL
-        plate_rows[:, 3:6] = p.normal / np.linalg.norm(p.normal)
-        plate_rows[:, 6:9] = v[:, None] * TRAVEL
-
-
-class PrescribedHarnessRamp(PrescribedPlate):
-    """Plate held, harness force ramping in along a half cosine (``scenario.run.load_rig``)."""
+class HarnessRamp:
+    """The harness pull rising along a half cosine over ``ramp_s`` after contact, the plate
+    held by the scenario's own footplate object: ``Engine.on_step`` both ways (a per-step
+    callable for the plain loop, ``prescribe`` for the compiled one)."""
 
     def __init__(self, plate, t_contact, ramp_s, harness_N):
-        super().__init__(plate)
-        self.t_contact, self.ramp_s, self.harness_N = t_contact, ramp_s, harness_N
+        self.plate, self.t_contact, self.ramp_s, self.harness_N = (plate, t_contact, ramp_s,
+                                                                   harness_N)
 
-    def _force(self, times):
+    def force(self, times):
         f = np.clip((np.asarray(times) - self.t_contact) / self.ramp_s, 0.0, 1.0)
         return 0.5 * (1.0 - np.cos(math.pi * f)) * self.harness_N
 
     def __call__(self, engine):
         self.plate(engine)
         rig = engine.forces.rig
-        rig.f_par[rig.row("harness"), 6] = float(self._force(engine.data.time))
+        rig.f_par[rig.row("harness"), 6] = float(self.force(engine.data.time))
 
     def prescribe(self, engine, times, plate_rows, rig_rows):
-        super().prescribe(engine, times, plate_rows, rig_rows)
-        rig_rows[:, engine.forces.rig.row("harness")] = self._force(times)
+        self.plate.prescribe(engine, times, plate_rows, rig_rows)
+        rig_rows[:, engine.forces.rig.row("harness")] = self.force(times)
 
 
 def short_scenario():
@@ -101,9 +65,14 @@ def prepared(model):
 
 
 def twins(engine):
-    """Two independent copies of an engine: (plain loop, compiled loop)."""
+    """Two independent copies of an engine: (plain loop, compiled loop only)."""
     plain, compiled = copy.deepcopy(engine), copy.deepcopy(engine)
     plain.compiled = False
+
+    def refused(*args):
+        raise AssertionError("the compiled twin fell back to the plain loop")
+
+    compiled._advance_plain = refused
     return plain, compiled
 
 
@@ -126,7 +95,7 @@ def test_impact_segment_matches_plain_loop(prepared, window, monkeypatch):
     monkeypatch.setattr(loop, "WINDOW", window)
     scenario = prepared.scenario
     plain, compiled = twins(prepared.engine)
-    compiled.on_step = PrescribedPlate(compiled.on_step)
+    assert hasattr(compiled.on_step, "prescribe")  # the scenario's footplate prescribes ahead
     steps = scenario.steps_per_sample
     start = len(plain.snapshots)
     for engine in (plain, compiled):
@@ -165,8 +134,6 @@ def test_approach_with_stop_then_harness_ramp(model, prepared, monkeypatch):
     start.data.time = scenario.positioning.start_s
     start.lock(*HIP_KNEE)
     plain, compiled = twins(start)
-    for engine in (plain, compiled):
-        engine.on_step = PrescribedPlate(engine.on_step)
     times = []
 
     def in_contact(engine):
@@ -181,12 +148,12 @@ def test_approach_with_stop_then_harness_ramp(model, prepared, monkeypatch):
     assert times[-1] == compiled.stacked("time")[-1]
     t_contact = compiled.data.time
     for engine in (plain, compiled):
-        engine.on_step.stop(engine)
+        engine.on_step.stop()
         engine.unlock(*HIP_KNEE)
         engine.progress = None
     ramp = {"t_contact": t_contact, "ramp_s": 0.01, "harness_N": scenario.preload.harness_N}
-    plain.on_step = PrescribedHarnessRamp(plain.on_step.plate, **ramp)
-    compiled.on_step = PrescribedHarnessRamp(compiled.on_step.plate, **ramp)
+    plain.on_step = HarnessRamp(plain.on_step, **ramp)
+    compiled.on_step = HarnessRamp(compiled.on_step, **ramp)
     for engine in (plain, compiled):
         assert not engine.advance(5e-3, scenario.steps_per_sample)
     assert_same_records(plain, compiled)
