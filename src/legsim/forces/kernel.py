@@ -28,9 +28,12 @@ ellipsoid contacts, rig loads):
 
 from __future__ import annotations
 
+import copy
+
 import numba
 import numpy as np
 
+from legsim.forces import belt as blt
 from legsim.forces.belt import BeltTable, belt_forces
 from legsim.forces.contact_ellipsoid import EllipsoidContactTable, ellipsoid_contact_forces
 from legsim.forces.contact_plane import PlaneContactTable, plane_contact_forces
@@ -134,8 +137,6 @@ class ForceSystem:
 
     def __deepcopy__(self, memo):
         # the bound argument list views one MjData's buffers: a copy binds to its own data
-        import copy
-
         new = self.__class__.__new__(self.__class__)
         memo[id(self)] = new
         for key, value in self.__dict__.items():
@@ -176,8 +177,6 @@ class ForceSystem:
     def relax_maxwell(self, data, dt: float) -> None:
         """Start every Maxwell element relaxed at the current pose (a leg long at rest): its
         damper takes up the belt's present elongation beyond slack."""
-        from legsim.forces import belt as blt
-
         self.evaluate(data, dt, with_energy=False)
         elongation = np.maximum(self.belts.out[:, blt.OUT_ELONGATION], 0.0)
         self.belts.state[:, blt.E_D] = elongation
@@ -198,4 +197,9 @@ class ForceSystem:
                     "(second Cardan angle beyond +-85 deg)")
         if family == FAMILY_PAIR:
             return f"ellipsoid contact {element}: the common-normal solve did not converge"
+        if family == FAMILY_BELT:
+            return f"belt {element}: a path segment has zero length"
+        if family == FAMILY_PLANE:
+            return (f"plane contact {element}: the ellipsoid's centre passed through the "
+                    "footplate (penetration beyond its semi-axis)")
         return f"{name} {element} cannot go on"

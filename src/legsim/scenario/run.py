@@ -20,6 +20,7 @@ Phases (the paper's model environment), with the scenario's ``[positioning]`` ti
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -269,8 +270,6 @@ def simulate(model: Model, scenario: Scenario, prepared: Prepared | None = None,
     elif prepared.key(scenario) != prepared.key(prepared.scenario) or prepared.model != model:
         raise ScenarioError(f"{scenario.name}: the prepared positioning belongs to a different "
                             "model or scenario (only pulse, duration and name may differ)")
-    import copy
-
     engine = copy.deepcopy(prepared.engine)
     engine.progress = progress
     events = list(prepared.events)
