@@ -16,6 +16,10 @@ Phases (the paper's model environment), with the scenario's ``[positioning]`` ti
 3. ``harness_lock_s`` (-0.01 s): the mass is locked: the harness becomes a strap of fixed length
    (tension only, ``rig.harness_locked_stiffness``);
 4. t = 0: the plate translates in -X by the intrusion pulse.
+
+Phases 1 and 2 are stepped at ``solver.positioning_time_step_s``, phase 3 (the preload window,
+-10...0 ms) and the impact at ``solver.time_step_s``; both divide the output period, so the record
+has one output rate throughout.
 """
 
 from __future__ import annotations
@@ -169,10 +173,19 @@ class _RigRamp:
         self.rig.set_force("bracing", s * self.bracing)
 
 
-def _position(engine: Engine, scenario: Scenario, plate: _Plate, record_every: int,
-              events: list) -> None:
-    """The positioning phase, from ``start_s`` to t = 0."""
+def _use_time_step(engine: Engine, dt: float) -> None:
+    """Take the engine's next steps at ``dt`` [s]: MuJoCo's integrator and every force kernel
+    (they receive ``engine.dt`` at each advance)."""
+    engine.mj.opt.timestep = dt
+    engine.dt = float(engine.mj.opt.timestep)
+
+
+def _position(engine: Engine, scenario: Scenario, plate: _Plate, events: list) -> None:
+    """The positioning phase, from ``start_s`` to t = 0: at the positioning step up to the
+    harness lock, at the impact step from there on."""
     pos, pre = scenario.positioning, scenario.preload
+    _use_time_step(engine, scenario.solver.positioning_time_step_s)
+    record_every = scenario.positioning_steps_per_sample
     d, forces = engine.data, engine.forces
     rows = [forces.plane_contacts.names.index(n) for n in ("heel", "mt1", "mt5")]
     engine.lock(*HIP_KNEE)
@@ -197,6 +210,8 @@ def _position(engine: Engine, scenario: Scenario, plate: _Plate, record_every: i
     rig = forces.rig
     engine.on_step = _RigRamp(plate, rig, t_contact, pos.harness_ramp_ms * 1e-3, pre.harness_N,
                               pre.bracing_N)
+    if record_every > 1:  # the stop came a step after a sample: on to the next sample time
+        engine.advance((record_every - 1) * engine.dt)
     engine.advance(pos.harness_lock_s - d.time, record_every)
     world = rig.point_world("harness", d.xpos, d.xmat)
     rig.set_force("harness", pre.harness_N)
@@ -205,7 +220,8 @@ def _position(engine: Engine, scenario: Scenario, plate: _Plate, record_every: i
     events.append(Event(d.time, "harness mass locked" + (f"; engaged {', '.join(held)}"
                                                           if held else "")))
     engine.on_step = plate
-    engine.advance(-d.time, record_every)
+    _use_time_step(engine, scenario.solver.time_step_s)
+    engine.advance(-d.time, scenario.steps_per_sample)
 
 
 class Prepared:
@@ -226,7 +242,8 @@ def prepare(model: Model, scenario: Scenario, progress=None) -> Prepared:
     """Build the leg and run the positioning phase up to t = 0.
 
     The result serves every scenario that differs from ``scenario`` only in its pulse, duration
-    and name (pulse calibration, severity studies): positioning is 70,000 steps of 0.7 s.
+    and name (pulse calibration, severity studies). The engine returned steps at
+    ``solver.time_step_s``.
     """
     original, model = model, apply_overrides(model, scenario)
     built = build(model, time_step=scenario.solver.time_step_s, gravity=GRAVITY,
@@ -242,7 +259,7 @@ def prepare(model: Model, scenario: Scenario, progress=None) -> Prepared:
         plate = _Plate(engine, scenario, plate_normal(engine, scenario))
         engine.data.time = scenario.positioning.start_s
         engine.on_step = plate
-        _position(engine, scenario, plate, scenario.steps_per_sample, events)
+        _position(engine, scenario, plate, events)
         events.append(Event(engine.data.time, "intrusion start"))
     else:  # no positioning: rig restraints hold the starting posture
         engine.forces.restraints.engage("all", engine.coordinates())
@@ -284,4 +301,6 @@ def simulate(model: Model, scenario: Scenario, prepared: Prepared | None = None,
             events.append(Event(float(out[11]), "rupture", name, float(out[12])))
     result.events.extend(sorted(events, key=lambda e: e.time_s))
     result.solver["energy_error"] = energy_balance(result)["energy_error"]
+    if scenario.footplate is not None:
+        result.solver["positioning_time_step_s"] = scenario.solver.positioning_time_step_s
     return result

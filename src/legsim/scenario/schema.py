@@ -28,7 +28,8 @@ Keys (validation.md)::
     harness_ramp_ms = 200.0
     harness_lock_s = -0.01
     [solver]                     # optional; defaults are the converged ones (README)
-    time_step_s = 1e-5
+    time_step_s = 1e-5           # from the harness lock (t = -10 ms) on, the impact included
+    positioning_time_step_s = 2.5e-5 # before the harness lock (approach and harness ramp)
     [model_overrides]            # optional: dotted paths into the model file
     "ligaments.atfl.failure_force_N" = 200.0
 """
@@ -43,6 +44,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from legsim.model.loader import describe, read_toml
 
 DEFAULT_TIME_STEP = 1e-5
+#: positioning before the harness lock: preload and foot pose at t = 0 within 1 % of an all-1e-5 s
+#: run (tests/scenario/test_positioning_step.py) in 40 % of the steps; half the step at which the
+#: stiffest mode (tarsometatarsal restraint, omega ~ 3e4 rad/s, 30 % damped) goes unstable (~5e-5)
+DEFAULT_POSITIONING_TIME_STEP = 2.5e-5
 _FROZEN = ConfigDict(extra="forbid", frozen=True)
 
 
@@ -127,8 +132,13 @@ class Positioning(BaseModel):
 
 
 class Solver(BaseModel):
+    """Fixed solver steps [s]: ``time_step_s`` from the harness lock on (the preload window and
+    the impact), ``positioning_time_step_s`` before it (the quasi-static approach and ramp)."""
+
     model_config = _FROZEN
     time_step_s: float = Field(DEFAULT_TIME_STEP, gt=0.0, le=1e-3, allow_inf_nan=False)
+    positioning_time_step_s: float = Field(DEFAULT_POSITIONING_TIME_STEP, gt=0.0, le=1e-3,
+                                           allow_inf_nan=False)
 
 
 class Scenario(BaseModel):
@@ -149,11 +159,14 @@ class Scenario(BaseModel):
 
     @model_validator(mode="after")
     def _rate_fits_step(self):
-        ratio = 1.0 / (self.output_rate_hz * self.solver.time_step_s)
-        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
-            raise ValueError(
-                f"output_rate_hz ({self.output_rate_hz:g}) must sample every whole number of "
-                f"solver steps (time_step_s = {self.solver.time_step_s:g})")
+        # one output rate for the whole record: both steps must divide the sample period
+        for key in ("time_step_s", "positioning_time_step_s"):
+            step = getattr(self.solver, key)
+            ratio = 1.0 / (self.output_rate_hz * step)
+            if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+                raise ValueError(
+                    f"output_rate_hz ({self.output_rate_hz:g}) must sample every whole number "
+                    f"of solver steps (solver.{key} = {step:g})")
         return self
 
     @model_validator(mode="after")
@@ -165,8 +178,13 @@ class Scenario(BaseModel):
 
     @property
     def steps_per_sample(self) -> int:
-        """Solver steps between two output samples."""
-        return int(round(1.0 / (self.output_rate_hz * self.solver.time_step_s)))
+        """Solver steps between two output samples (``time_step_s``)."""
+        return round(1.0 / (self.output_rate_hz * self.solver.time_step_s))
+
+    @property
+    def positioning_steps_per_sample(self) -> int:
+        """Positioning steps between two output samples (``positioning_time_step_s``)."""
+        return round(1.0 / (self.output_rate_hz * self.solver.positioning_time_step_s))
 
     @property
     def knee_flexion_rad(self) -> float:
