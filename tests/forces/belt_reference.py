@@ -70,7 +70,7 @@ def reference_belt_forces(time, dt, mj, data, law_x, law_y, law_n, i_par, f_par,
     rate = np.einsum("rsi,rsi->r", unit, vel[:, 1:] - vel[:, :-1])
     last = unit[np.arange(rows), i_par[:, B.N_POINTS] - 2]
     e = length - f_par[:, B.SLACK]
-    e_plus = np.maximum(e, 0.0)
+    e_plus = np.maximum(length - f_par[:, B.MAXWELL_SLACK], 0.0)  # the Maxwell branch's own
     e_d = state[:, B.E_D]
     nxt = state.copy()
     out = np.zeros((rows, B.OUT_SIZE))
@@ -101,6 +101,9 @@ def reference_belt_forces(time, dt, mj, data, law_x, law_y, law_n, i_par, f_par,
                         - table_integral(law_x, law_y, law_n, ks, rest))
             nxt[r, B.E_D] = e_plus[r] - rest
             stored += table_integral(law_x, law_y, law_n, ks, stretch)
+        elif ks >= 0:  # slack spring: force-free recovery at the spring's (initial) rate
+            k, c = f_par[r, B.MAXWELL_K], f_par[r, B.MAXWELL_DAMPING]
+            nxt[r, B.E_D] = e_plus[r] + (e_d[r] - e_plus[r]) * np.exp(-k * dt / c)
         tension = elastic + damping + maxwell
         if tension < 0.0:
             damping, tension = -(elastic + maxwell), 0.0

@@ -119,7 +119,7 @@ def test_maxwell_relaxes_exactly_under_held_elongation(rig):
     rig.pose({"ankle_rotation": 0.0})  # about 3.2 kN: below the Achilles failure
     times, outs = hold(rig, slice(r, r + 1), 1500)  # three time constants
     k, c = 200e3, 1e3
-    x = outs[0, 0, B.OUT_ELONGATION]
+    x = outs[0, 0, B.OUT_LENGTH] - rig.table.f_par[r, B.MAXWELL_SLACK]  # beyond its own slack
     expected = k * x * np.exp(-times * k / c)
     assert x > 0.01
     np.testing.assert_allclose(outs[:, 0, B.OUT_MAXWELL], expected, rtol=1e-9)
@@ -158,7 +158,58 @@ def test_slack_belt_carries_exactly_zero(rig):
     for col in (B.OUT_TENSION, B.OUT_BELT, B.OUT_MAXWELL, B.OUT_STORED):
         assert rig.table.out[r, col] == 0.0
     assert np.all(xfrc == 0.0)
-    assert rig.table.next_state[r, B.E_D] == 0.004  # no force moves the damper
+    k, c = rig.table.f_par[r, B.MAXWELL_K], rig.table.f_par[r, B.MAXWELL_DAMPING]
+    # force-free, the damper recovers toward e+ = 0 at the spring's rate
+    assert rig.table.next_state[r, B.E_D] == pytest.approx(0.004 * math.exp(-k * DT / c),
+                                                            rel=1e-12)
+
+
+def test_maxwell_branch_recovers_after_unloading(rig):
+    """Stretched, shortened below its damper (slack spring) and held 5 time constants, then
+    stretched back: the branch pulls k x again, as a recovered tissue does (a damper that never
+    shortened would leave it slack)."""
+    r = rig.row("muscle_soleus")
+    rows = slice(r, r + 1)
+    slack = rig.table.f_par[r, B.MAXWELL_SLACK]
+    k, c = rig.table.f_par[r, B.MAXWELL_K], rig.table.f_par[r, B.MAXWELL_DAMPING]
+    rig.pose({"ankle_rotation": 0.0})
+    rig.evaluate(rows)
+    stretched = rig.table.out[r, B.OUT_LENGTH] - slack
+    rig.table.state[r, B.E_D] = stretched  # relaxed at the stretched length
+    rig.pose({"ankle_rotation": 10.0})  # plantarflexed: shorter, the spring slack
+    rig.evaluate(rows)
+    shortened = rig.table.out[r, B.OUT_LENGTH] - slack
+    assert 0.0 < shortened < stretched and rig.table.out[r, B.OUT_MAXWELL] == 0.0
+    hold(rig, rows, int(5 * c / k / DT))
+    np.testing.assert_allclose(rig.table.state[r, B.E_D], shortened,
+                               atol=(stretched - shortened) * math.exp(-4.9))
+    rig.pose({"ankle_rotation": 0.0})
+    rig.evaluate(rows)
+    np.testing.assert_allclose(rig.table.out[r, B.OUT_MAXWELL], k * (stretched - shortened),
+                               rtol=0.01)
+
+
+def test_maxwell_branch_acts_beyond_its_own_slack():
+    """A Maxwell slack shorter than the belt's: between the two the belt law carries nothing
+    and the tension is the Maxwell spring's alone, k (L - L0m - e_d)."""
+    data = copy.deepcopy(raw_model())
+    soleus = data["muscles"]["soleus"]
+    probe = Rig(model_from_dict(data, "probe"))
+    r = probe.row("muscle_soleus")
+    probe.pose({"ankle_rotation": 0.0})
+    probe.evaluate(slice(r, r + 1))
+    length = probe.table.out[r, B.OUT_LENGTH]
+    soleus["slack_length"] = {"value": length + 0.002, "unit": "m", "source": "test"}
+    soleus["maxwell"]["slack_length"] = {"value": length - 0.003, "unit": "m", "source": "test"}
+    split = Rig(model_from_dict(data, "split slack"))
+    split.pose({"ankle_rotation": 0.0})
+    split.table.state[r, B.E_D] = 0.001
+    split.evaluate(slice(r, r + 1))
+    out, k = split.table.out[r], split.table.f_par[r, B.MAXWELL_K]
+    assert out[B.OUT_ELONGATION] == pytest.approx(-0.002, abs=1e-12)
+    assert out[B.OUT_BELT] == 0.0
+    assert out[B.OUT_TENSION] == pytest.approx(k * 0.002, rel=1e-9)
+    assert out[B.OUT_MAXWELL] == out[B.OUT_TENSION]
 
 
 def test_tension_is_never_negative_over_a_random_history(variant):
@@ -177,7 +228,8 @@ def test_tension_is_never_negative_over_a_random_history(variant):
             assert variant.evaluate(time=step * DT)[0] == 0
             out = table.out
             assert np.all(out[:, B.OUT_TENSION] >= 0.0) and np.all(out[:, B.OUT_MAXWELL] >= 0.0)
-            slack = out[:, B.OUT_ELONGATION] <= 0.0
+            slack = ((out[:, B.OUT_ELONGATION] <= 0.0)  # the belt and its Maxwell branch
+                     & (out[:, B.OUT_LENGTH] <= table.f_par[:, B.MAXWELL_SLACK]))
             assert np.all(out[slack, B.OUT_TENSION] == 0.0)
             taut += np.sum(~slack)
             cut += np.sum(~slack & (out[:, B.OUT_TENSION] == 0.0))  # damping slackened it
@@ -274,7 +326,8 @@ def test_achilles_ruptures_on_the_resultant_of_its_members(rig):
     table, failure = rig.table, rig.built.model.achilles.failure_force.si
     rig.pose({"knee_rotation": 0.0, "ankle_rotation": -15.0})
     rig.evaluate(rows)
-    e_g, e_s = table.out[g, B.OUT_ELONGATION], table.out[s, B.OUT_ELONGATION]
+    # each Maxwell branch's elongation beyond its own slack
+    e_g, e_s = table.out[[g, s], B.OUT_LENGTH] - table.f_par[[g, s], B.MAXWELL_SLACK]
     table.state[[g, s], B.E_D] = e_g, e_s  # both Maxwell branches relaxed: the belts alone
     rig.evaluate(rows)
     soleus_belt = table.out[s, B.OUT_BELT]

@@ -64,7 +64,8 @@ def static_tension(model):
                 built.mj.body_rootid, *law, table.i_par, table.f_par, table.points)
         B.belt_forces(0.0, 1e-5, *args, table.state, table.next_state, table.out,
                       np.zeros((built.mj.nbody, 6)))
-        table.state[:, B.E_D] = np.maximum(table.out[:, B.OUT_ELONGATION], 0.0)  # relaxed
+        table.state[:, B.E_D] = np.maximum(  # relaxed
+            table.out[:, B.OUT_LENGTH] - table.f_par[:, B.MAXWELL_SLACK], 0.0)
         B.belt_forces(0.0, 1e-5, *args, table.state, table.next_state, table.out,
                       np.zeros((built.mj.nbody, 6)))
         assert np.all(table.out[:, B.OUT_MAXWELL] == 0.0)

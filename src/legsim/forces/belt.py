@@ -8,14 +8,19 @@
     T = max(F_b + F_m, 0),  F_b = law(e) + c de/dt  (e > 0; exactly 0 otherwise)
                             F_m = F_s(e+ - e_d)     spring F_s in series with damper c_m
 
-e = L - L0 (L the path length, L0 the slack), e+ = max(e, 0); laws in strain are rescaled to
+e = L - L0 (L the path length, L0 the slack); the Maxwell branch acts on e+ = max(L - L0m, 0)
+beyond its own slack L0m (the belt's unless the model gives one: a muscle-tendon path is taut, and
+its Maxwell branch loads, before the passive fibres stiffen). Laws in strain are rescaled to
 elongation once, here. The Maxwell spring is tension-only (F_s = 0 for a negative argument): a
 slack belt never pushes; damping may slacken a belt, never push it. The damper c_m de_d/dt = F_m is
 integrated once per step with e+ held: exactly for a linear spring (e_d -> e+ + (e_d - e+)
-exp(-k dt / c_m)), by implicit Euler (safeguarded Newton) otherwise; e_d never decreases. A step's
-force uses the committed e_d, so a held elongation relaxes exactly as k x exp(-t k / c_m).
+exp(-k dt / c_m)), by implicit Euler (safeguarded Newton) otherwise. While the spring is slack
+(e+ < e_d) the damper recovers toward e+ force-free at the spring's initial rate, as tissue does
+after unloading (a damper that never shortened would leave the branch slack after any earlier
+stretch, e.g. of the positioning phase). A step's force uses the committed e_d, so a held
+elongation relaxes exactly as k x exp(-t k / c_m).
 
-Energies: stored = belt law integral to e + spring integral to e+ - e_d; dissipated (in the
+Energies: stored = belt law integral to e + spring integral to e+ - e_d (> 0); dissipated (in the
 state) = damping work + the spring energy the damper absorbs each step + what a rupture releases.
 Rupture: a belt whose tension exceeds its failure force, or all members of a tendon group (the
 Achilles) when their resultant at the insertion exceeds the group's, carry zero from that step on.
@@ -40,8 +45,8 @@ TABLE_TOP_FORCE, TABLE_TOP_STRAIN = 1.0e4, 1.0
 N_POINTS, LAW, SPRING_LAW, SPRING_LINEAR, GROUP, BODY0 = 0, 1, 2, 3, 4, 5
 I_SIZE = BODY0 + MAX_PATH_POINTS
 # float parameters
-SLACK, DAMPING, MAXWELL_DAMPING, MAXWELL_K, FAILURE, GROUP_FAILURE = 0, 1, 2, 3, 4, 5
-F_SIZE = 6
+SLACK, DAMPING, MAXWELL_DAMPING, MAXWELL_K, FAILURE, GROUP_FAILURE, MAXWELL_SLACK = range(7)
+F_SIZE = 7
 # state
 E_D, DISSIPATED, RUPTURED, RUPTURE_TIME, RUPTURE_FORCE = 0, 1, 2, 3, 4
 STATE_SIZE = 5
@@ -55,9 +60,7 @@ OUT_SIZE = 16
 @numba.njit(cache=True)
 def _damper_step(law_x, law_y, law_n, k, linear, stiffness, c, dt, e_plus, e_d):
     """Damper elongation [m] after one step of c de_d/dt = F_s(e+ - e_d), e+ held."""
-    if e_plus <= e_d:
-        return e_d  # slack spring: nothing moves the damper
-    if linear:
+    if linear or e_plus <= e_d:  # a slack spring pulls nothing: the damper recovers at its rate
         return e_plus + (e_d - e_plus) * math.exp(-stiffness * dt / c)
     lo, hi, x = e_d, e_plus, e_d  # g(x) = c (x - e_d) - dt F_s(e+ - x): g(lo) < 0 < g(hi)
     for _ in range(60):
@@ -118,7 +121,7 @@ def _evaluate_row(time, dt, with_energy, xpos, xmat, cvel, subtree_com, rootid, 
         rate += (ux * (v[j + 1, 0] - v[j, 0]) + uy * (v[j + 1, 1] - v[j, 1])
                  + uz * (v[j + 1, 2] - v[j, 2]))
     e = length - f_par[r, SLACK]
-    e_plus, e_d = max(e, 0.0), state[r, E_D]
+    e_plus, e_d = max(length - f_par[r, MAXWELL_SLACK], 0.0), state[r, E_D]  # Maxwell's own e+
     next_state[r, :] = state[r, :]
     out[r, OUT_LENGTH], out[r, OUT_ELONGATION], out[r, OUT_RATE] = length, e, rate
     out[r, OUT_STRAIN], out[r, OUT_DAMPER] = e / f_par[r, SLACK], e_d
@@ -144,6 +147,10 @@ def _evaluate_row(time, dt, with_energy, xpos, xmat, cvel, subtree_com, rootid, 
         absorbed = (0.5 * k * (stretch - rest) * (stretch + rest) if linear else
                     law_energy(law_x, law_y, law_n, ks, stretch)
                     - law_energy(law_x, law_y, law_n, ks, rest))
+    elif ks >= 0:  # slack spring: the damper recovers, force-free
+        next_state[r, E_D] = _damper_step(law_x, law_y, law_n, ks, i_par[r, SPRING_LINEAR] != 0,
+                                          f_par[r, MAXWELL_K], f_par[r, MAXWELL_DAMPING], dt,
+                                          e_plus, e_d)
     tension = elastic + damping + maxwell
     if tension < 0.0:  # damping may slacken the belt, never push
         damping, tension = -(elastic + maxwell), 0.0
@@ -172,9 +179,9 @@ def _rupture_groups(time, law_x, law_y, law_n, i_par, f_par, state, next_state, 
         resultant = math.sqrt(fx * fx + fy * fy + fz * fz)
         for q in range(n):
             if resultant > failure and i_par[q, GROUP] == g and next_state[q, RUPTURED] == 0.0:
-                e = out[q, OUT_ELONGATION]
-                released = _stored_energy(law_x, law_y, law_n, i_par, q, e,
-                                          max(e, 0.0) - state[q, E_D])
+                e, length = out[q, OUT_ELONGATION], out[q, OUT_LENGTH]
+                stretch = max(length - f_par[q, MAXWELL_SLACK], 0.0) - state[q, E_D]
+                released = _stored_energy(law_x, law_y, law_n, i_par, q, e, stretch)
                 _rupture(time, resultant, released, q, state, next_state, out)
 
 
@@ -275,12 +282,17 @@ class BeltTable:
             self.f_par[r, DAMPING] = 0.0 if belt.damping is None else belt.damping.si
             self.f_par[r, FAILURE] = getattr(belt.failure_force, "si", np.inf)  # None: never
             self.f_par[r, GROUP_FAILURE] = np.inf
+            self.f_par[r, MAXWELL_SLACK] = slack
             if belt.maxwell is not None:
+                if belt.maxwell.slack_length is not None:
+                    self.f_par[r, MAXWELL_SLACK] = belt.maxwell.slack_length.si
                 x, y = _elongation_table(belt.maxwell.spring, slack)
                 self.i_par[r, SPRING_LAW] = pool.add(x, y)
-                if belt.maxwell.spring.kind.value == "linear":
-                    self.i_par[r, SPRING_LINEAR] = 1
-                    self.f_par[r, MAXWELL_K] = (y[-1] - y[0]) / (x[-1] - x[0])
+                linear = belt.maxwell.spring.kind.value == "linear"
+                self.i_par[r, SPRING_LINEAR] = int(linear)
+                # the whole slope of a linear spring; a nonlinear one recovers at its initial slope
+                self.f_par[r, MAXWELL_K] = ((y[-1] - y[0]) / (x[-1] - x[0]) if linear else
+                                            (y[1] - y[0]) / (x[1] - x[0]))
                 self.f_par[r, MAXWELL_DAMPING] = belt.maxwell.damping.si
             if label in members:
                 self.i_par[r, GROUP] = 0

@@ -176,9 +176,10 @@ class ForceSystem:
 
     def relax_maxwell(self, data, dt: float) -> None:
         """Start every Maxwell element relaxed at the current pose (a leg long at rest): its
-        damper takes up the belt's present elongation beyond slack."""
+        damper takes up the present elongation beyond the branch's slack."""
         self.evaluate(data, dt, with_energy=False)
-        elongation = np.maximum(self.belts.out[:, blt.OUT_ELONGATION], 0.0)
+        elongation = np.maximum(self.belts.out[:, blt.OUT_LENGTH]
+                                - self.belts.f_par[:, blt.MAXWELL_SLACK], 0.0)
         self.belts.state[:, blt.E_D] = elongation
         self.belts.next_state[:, blt.E_D] = elongation
 

@@ -10,8 +10,10 @@ length with foot motion; they hold the fibula, and are set to carry the target a
 pose.
 
 Muscles: the gastrocnemius is slack until 12 deg dorsiflexion with the knee straight (the paper,
-Hall 1998); the soleus is set just taut at 20 deg plantarflexion (assumption: a passive soleus
-taut through the tested range, so its Maxwell branch carries the impact tension).
+Hall 1998), its Maxwell branch with it. The soleus path is taut from 20 deg plantarflexion, where
+its Maxwell branch starts to act (assumption: taut through the tested range), and its passive
+fibres stiffen from 15 deg dorsiflexion, the end of the normal range (assumption: the paper found
+all Achilles tension of both tests in the soleus Maxwell element, none in its belt).
 
 Run ``python -m legsim.forces.slack_calibration [model.toml]`` to rewrite the slack lengths of a
 model file (the built-in one by default) in place.
@@ -53,9 +55,16 @@ MUSCLE_POSES = {
     "gastrocnemius": ({("knee", "rotation"): 0.0, ("ankle", "rotation"): -12.0},
                       ("path length with the knee straight at 12 deg dorsiflexion, slack until "
                        "then (paper: Hall 1998)")),
+    "soleus": ({("ankle", "rotation"): -15.0},
+               ("path length at 15 deg dorsiflexion, the end of the normal range (assumption: "
+                "the paper found all Achilles tension of both tests in the soleus Maxwell "
+                "element, none in its belt)")),
+}
+#: pose from which a muscle's Maxwell branch acts, where it differs from the belt's
+MAXWELL_POSES = {
     "soleus": ({("ankle", "rotation"): 20.0},
-               ("path length at 20 deg plantarflexion (assumption: a passive soleus just taut "
-                "through the tested range)")),
+               ("path length at 20 deg plantarflexion (assumption: the muscle-tendon path taut "
+                "through the tested range, so the branch carries the impact tension)")),
 }
 
 
@@ -125,16 +134,18 @@ def calibrate_ligament_slack(model, target_N: float = 40.0) -> dict[str, float]:
     return {name: c.slack_length for name, c in calibrate(model, target_N).items()}
 
 
-def muscle_slack_lengths(model) -> dict[str, tuple[float, str]]:
-    """{muscle: (slack length [m], why)}: the path length at the pose of ``MUSCLE_POSES``."""
-    known = {name: MUSCLE_POSES[name] for name in model.muscles if name in MUSCLE_POSES}
+def muscle_slack_lengths(model, poses=MUSCLE_POSES) -> dict[str, tuple[float, str]]:
+    """{muscle: (slack length [m], why)}: the path length at the pose of ``poses``
+    (``MUSCLE_POSES`` for the belts, ``MAXWELL_POSES`` for Maxwell branches)."""
+    known = {name: poses[name] for name in model.muscles if name in poses}
     lengths = belt_lengths(model, {name: pose for name, (pose, _) in known.items()})
     return {name: (lengths[f"muscle_{name}"][name], why) for name, (_, why) in known.items()}
 
 
 def write_slack_lengths(path, values: dict[str, float], notes: dict[str, str] | None = None,
-                        section: str = "ligaments") -> None:
-    """Rewrite the ``slack_length`` lines of ``[<section>.<name>]`` in a model TOML file in place.
+                        section: str = "ligaments", key: str = "slack_length") -> None:
+    """Rewrite the ``key`` lines of ``[<section>.<name>]`` in a model TOML file in place.
+    ``key`` is ``slack_length`` (the belt) or ``maxwell.slack_length``.
 
     Each value [m] is written in the unit the line already uses, with the source
     ``"calibrated by legsim.forces.slack_calibration: <note>"``. Everything else in the file is
@@ -149,24 +160,24 @@ def write_slack_lengths(path, values: dict[str, float], notes: dict[str, str] | 
             table = header.group(1)
             continue
         name = table[len(section) + 1:] if table and table.startswith(section + ".") else None
-        if name not in values or not re.match(r"\s*slack_length\s*=", line):
+        if name not in values or not re.match(rf"\s*{re.escape(key)}\s*=", line):
             continue
         unit = re.search(r'unit\s*=\s*"([^"]+)"', line)
         if unit is None:
-            raise ValueError(f"{path.name}, line {i + 1}: slack_length has no unit")
+            raise ValueError(f"{path.name}, line {i + 1}: {key} has no unit")
         unit = unit.group(1)
         value = values[name] / units.factor(unit, "length")
         note = f": {notes[name]}" if notes and name in notes else ""
         indent = line[:len(line) - len(line.lstrip())]
         ending = line[len(line.rstrip("\r\n")):]
-        lines[i] = (f'{indent}slack_length = {{value = {value:.7g}, unit = "{unit}", source = '
+        lines[i] = (f'{indent}{key} = {{value = {value:.7g}, unit = "{unit}", source = '
                     f'"calibrated by legsim.forces.slack_calibration{note}", '
                     f'confidence = "derived"}}{ending}')
         written.add(name)
     missing = set(values) - written
     if missing:
         tables = ", ".join(f"[{section}.{name}]" for name in sorted(missing))
-        raise ValueError(f"{path.name}: no slack_length in {tables}")
+        raise ValueError(f"{path.name}: no {key} in {tables}")
     text = "".join(lines)
     tomllib.loads(text)  # never leave a file that does not parse
     path.write_text(text)
@@ -185,11 +196,17 @@ def main(argv=None) -> None:
     muscles = muscle_slack_lengths(model)
     write_slack_lengths(path, {n: v for n, (v, _) in muscles.items()},
                         {n: why for n, (_, why) in muscles.items()}, section="muscles")
+    branches = muscle_slack_lengths(model, MAXWELL_POSES)
+    write_slack_lengths(path, {n: v for n, (v, _) in branches.items()},
+                        {n: why for n, (_, why) in branches.items()}, section="muscles",
+                        key="maxwell.slack_length")
     for name, c in ligaments.items():
         print(f"{name:6s} slack {c.slack_length * 1e3:7.3f} mm, "
               f"{c.length_at_limit * 1e3:7.3f} mm long at {c.limit}")
     for name, (value, why) in muscles.items():
         print(f"{name:13s} slack {value * 1e3:7.2f} mm: {why}")
+    for name, (value, why) in branches.items():
+        print(f"{name:13s} Maxwell slack {value * 1e3:7.2f} mm: {why}")
 
 
 if __name__ == "__main__":

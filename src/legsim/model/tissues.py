@@ -65,12 +65,14 @@ class Attachment(BaseModel):
 
 
 class MaxwellBranch(BaseModel):
-    """Spring ``spring`` (tension-only) in series with a linear damper ``damping``."""
+    """Spring ``spring`` (tension-only) in series with a linear damper ``damping``, acting on the
+    path's elongation beyond ``slack_length`` [m] (the belt's slack length when omitted)."""
 
     model_config = _FROZEN
 
     spring: Law
     damping: Q("linear_damping", positive=True)
+    slack_length: Q("length", positive=True) | None = None
 
     _spring_units = field_validator("spring")(_belt_law)
 
