@@ -70,8 +70,9 @@ def ellipsoid_in_world(body, shape):
 
 
 def _normal_and_friction(xt, yt, f, state, delta, rate, v_rel, n, dt):
-    slope, limit, damping, ramp_len, mu, v_s, _ = f
+    slope, limit, damping, ramp_len, mu, v_s, _, k_t = f
     peak_x, peak_f, damped, rubbed = state[:4]
+    stick = state[cp.STICK:cp.STICK + 3]
     if delta > 0:
         f_el, peak_x, peak_f, stored, lost = hysteresis(delta, xt, yt, peak_x, peak_f, slope,
                                                         limit)
@@ -83,9 +84,22 @@ def _normal_and_friction(xt, yt, f, state, delta, rate, v_rel, n, dt):
             law_integral(xt, yt, peak_x) - peak_f ** 2 / (2 * slope))
     v_t = v_rel - (v_rel @ n) * n
     speed = np.linalg.norm(v_t)
-    f_t = np.zeros(3) if (mu == 0 or f_n == 0 or speed == 0) else -mu * f_n * v_t / max(speed, v_s)
-    new_state = np.array([peak_x, peak_f, damped + (f_n - f_el) * rate * dt,
-                          rubbed - (f_t @ v_t) * dt])
+    # stick displacement: onto the tangent plane, advanced by the slip, cut back while sliding
+    stick_energy = 0.5 * k_t * stick @ stick
+    s = stick - (stick @ n) * n + v_t * dt
+    f_t = np.zeros(3)
+    if mu > 0 and f_n > 0:
+        f_t = -k_t * s - mu * f_n * v_t / max(speed, v_s)
+        if np.linalg.norm(f_t) > mu * f_n:
+            f_t *= mu * f_n / np.linalg.norm(f_t)
+            s *= min(1.0, mu * f_n / max(k_t * np.linalg.norm(s), 1e-300))
+    if k_t == 0 or not np.any(f_t):
+        s = np.zeros(3)
+    stored_stick = 0.5 * k_t * s @ s
+    stored += stored_stick
+    new_state = np.concatenate([[peak_x, peak_f, damped + (f_n - f_el) * rate * dt,
+                                 rubbed - (f_t @ v_t) * dt - (stored_stick - stick_energy)],
+                                s])
     return {"f_n": f_n, "f_el": f_el, "f_t": f_t, "speed": speed, "stored": stored,
             "lost": lost, "dissipated": lost + damped + rubbed,
             "force": f_n * n + f_t}, new_state
@@ -236,12 +250,13 @@ def ellipsoid_model(body, semi_axes, rotation_deg=None):
     return Ellipsoid.model_validate(data)
 
 
-def characteristic(loading, slope=None, damping=None, ramp=None, mu=None, v_s=None):
+def characteristic(loading, slope=None, damping=None, ramp=None, mu=None, v_s=None, k_t=None):
     """A contact characteristic from SI numbers (None leaves the key out)."""
     data = {"loading": {**loading, "source": "test"}}
     for key, value, unit in (("unloading_slope", slope, "N/m"), ("damping", damping, "N s/m"),
                              ("damping_ramp", ramp, "m"), ("friction", mu, "1"),
-                             ("friction_velocity", v_s, "m/s")):
+                             ("friction_velocity", v_s, "m/s"),
+                             ("friction_stiffness", k_t, "N/m")):
         if value is not None:
             data[key] = {"value": value, "unit": unit, "source": "test"}
     return ContactCharacteristic.model_validate(data)

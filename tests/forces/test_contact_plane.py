@@ -97,12 +97,13 @@ def random_body(rng, n_plate, p0, semi_axes, depth):
 
 def test_kernel_matches_reference_on_random_states():
     rng = np.random.default_rng(11)
+    stick_rng = np.random.default_rng(12)  # the friction's stick draws, apart from the poses
     worst = 0.0
     for trial in range(300):
         semi = rng.uniform(0.01, 0.04, 3)
         char = ref.characteristic(HEEL, slope=rng.choice([None, 4.4e6]), damping=300.0,
                                   ramp=rng.choice([None, 0.002]), mu=0.6,
-                                  v_s=rng.choice([0.01, 0.05]))
+                                  v_s=rng.choice([0.01, 0.05]), k_t=stick_rng.choice([None, 2e5]))
         fp = ["deepest", "midway", "surface"][trial % 3]
         table, laws = plane_table(char, semi, rotation_deg=rng.uniform(-90, 90, 3),
                                   force_point=fp)
@@ -113,7 +114,8 @@ def test_kernel_matches_reference_on_random_states():
         # states: apart, shallow, on the bottoming branch; peaks above and below
         depth = rng.choice([-0.003, rng.uniform(0, 0.011), rng.uniform(0.011, 0.014)])
         body = random_body(rng, n, p0, semi, depth)
-        table.state[0] = [rng.uniform(0, 0.014), 0.0, rng.uniform(0, 1), rng.uniform(0, 1)]
+        table.state[0] = [rng.uniform(0, 0.014), 0.0, rng.uniform(0, 1), rng.uniform(0, 1),
+                          *stick_rng.uniform(-0.004, 0.004, 3)]  # a stick displacement too
         table.state[0, cp.PEAK_F] = ref.law_value(laws[0][0, :laws[2][0]],
                                                   laws[1][0, :laws[2][0]], table.state[0, 0])
         table_xy = (laws[0][0, :laws[2][0]], laws[1][0, :laws[2][0]])
@@ -158,7 +160,7 @@ def test_normal_force_never_pulls_and_is_zero_when_apart():
         depth = rng.uniform(-0.01, 0.013)
         body = random_body(rng, n, table.plate[0:3], semi, depth)
         body["v_com"] = body["v_com"] * 5.0  # fast separation makes the damping term pull
-        table.state[0] = [rng.uniform(0, 0.013), 0.0, 0.0, 0.0]
+        table.state[0, :4] = [rng.uniform(0, 0.013), 0.0, 0.0, 0.0]
         table.state[0, 1] = ref.law_value(laws[0][0, :laws[2][0]], laws[1][0, :laws[2][0]],
                                           table.state[0, 0])
         xfrc = np.zeros((2, 6))
@@ -240,14 +242,14 @@ def test_static_penetration_inverts_the_loading_law(load, tilt_deg):
 # -- friction -----------------------------------------------------------------------------------
 
 
-def slope_rig(theta_deg, v_s, speed0=0.0, mu=0.6, dt=1e-5):
+def slope_rig(theta_deg, v_s, speed0=0.0, mu=0.6, dt=1e-5, k_t=None):
     """A translating 1 kg body resting (at its static penetration) on a plate through the origin
     tilted by theta about y; downhill is u = (cos t, 0, -sin t)."""
     t = math.radians(theta_deg)
     n = np.array([math.sin(t), 0.0, math.cos(t)])
     u = np.array([math.cos(t), 0.0, -math.sin(t)])
     semi = np.array([0.02, 0.02, 0.015])
-    char = ref.characteristic(HEEL, damping=300.0, ramp=0.002, mu=mu, v_s=v_s)
+    char = ref.characteristic(HEEL, damping=300.0, ramp=0.002, mu=mu, v_s=v_s, k_t=k_t)
     table, laws = plane_table(char, semi)
     table.set_plate([0, 0, 0], n)
     h = math.sqrt(n @ np.diag(semi ** 2) @ n)
@@ -287,9 +289,28 @@ def test_body_below_the_friction_angle_creeps_no_more_than_the_smoothing_allows(
     assert abs(d.qvel[:3] @ n) < 1e-6  # it stays on the plate
 
 
-def test_body_above_the_friction_angle_slides_with_coulomb_acceleration():
+@pytest.mark.parametrize("k_t", [1e4, 1e5])
+def test_stick_stiffness_holds_a_body_below_the_friction_angle(k_t):
+    """With a stick spring the body stops at the static deflection m g sin(t) / k_t instead of
+    creeping; the spring holds the whole downhill load and the contact's energy account closes."""
+    theta, mu, v_s = 20.0, 0.6, 0.05
+    m, d, table, laws, u, n = slope_rig(theta, v_s, k_t=k_t)
+    run_slope(m, d, table, laws, u, 20000)
+    t = math.radians(theta)
+    deflection = G * math.sin(t) / k_t
+    assert float(d.qpos[:3] @ u) == pytest.approx(deflection, rel=0.02)
+    assert abs(d.qvel[:3] @ u) < 1e-3 * v_s  # stopped, not creeping at v_s tan(t)/mu
+    friction = table.out[0, cp.OUT_FRICTION_VEC:cp.OUT_FRICTION_VEC + 3]
+    np.testing.assert_allclose(friction, -G * math.sin(t) * u, atol=1e-3 * G)
+    stick = table.state[0, cp.STICK:cp.STICK + 3]
+    assert abs(stick @ n) < 1e-12  # in the plate's plane
+    assert table.out[0, cp.OUT_FRICTION_LOST] >= 0.0
+
+
+@pytest.mark.parametrize("k_t", [None, 1e5])
+def test_body_above_the_friction_angle_slides_with_coulomb_acceleration(k_t):
     theta, mu, v_s = 40.0, 0.6, 0.05
-    m, d, table, laws, u, _ = slope_rig(theta, v_s)
+    m, d, table, laws, u, _ = slope_rig(theta, v_s, k_t=k_t)
     times, along = run_slope(m, d, table, laws, u, 30000)
     t = math.radians(theta)
     sliding = along[:, 1] > 2 * v_s

@@ -17,12 +17,14 @@ Per contact and step:
 3. elastic force F_el: the loading law under hysteresis model 1 (trial peak in ``next_state``);
 4. normal force F_n = max(0, F_el + c ramp(delta) rate), ramp = min(delta / damping_ramp, 1);
 5. force point p = x + s delta n, s = 0 (deepest), 0.5 (midway) or 1 (surface, on the plate);
-6. friction F_t = -mu F_n v_t / max(|v_t|, v_s), v_t the tangential part of v_b(p) - v_plate;
+6. friction F_t = -k_t s - mu F_n v_t / max(|v_t|, v_s), |F_t| <= mu F_n, v_t the tangential
+   part of v_b(p) - v_plate, s the stick displacement (see ``friction_force``);
 7. load F_n n + F_t on body b at p (``xfrc``); the plate carries -(F_n n + F_t) (output only).
 
 Energies: stored = the hysteresis closed form (F^2 / 2s, or the loading integral when elastic);
-dissipated = hysteresis closed form + the damping work (F_n - F_el) rate dt + the friction work
-mu F_n |v_t|^2 / max(|v_t|, v_s) dt, both accumulated in ``state`` on accepted steps.
+plus the stick spring k_t |s|^2 / 2; dissipated = hysteresis closed form + the damping work
+(F_n - F_el) rate dt + the friction work -F_t.v_t dt less what the stick spring stored, both
+accumulated in ``state`` on accepted steps.
 The helpers here (pose, normal force, friction, parameter rows) are shared with
 ``contact_ellipsoid``.
 """
@@ -41,14 +43,16 @@ from legsim.model.contacts import PENETRATION_SPAN
 # integer parameters
 BODY, LAW, AMPLIFICATION = 0, 1, 2  # AMPLIFICATION: law row of the damping factor, -1: ramp
 # float parameters (both families)
-SLOPE, ELASTIC_LIMIT, DAMPING, DAMPING_RAMP, FRICTION, FRICTION_VELOCITY, FORCE_POINT = range(7)
-F_PAR_SIZE = 7
+(SLOPE, ELASTIC_LIMIT, DAMPING, DAMPING_RAMP, FRICTION, FRICTION_VELOCITY, FORCE_POINT,
+ FRICTION_STIFFNESS) = range(8)
+F_PAR_SIZE = 8
 # one ellipsoid in ``shapes``: centre in the body frame, axes R row-major (columns = axes in the
 # body frame), semi-axes
 CENTRE, AXES, SEMI_AXES, SHAPE_SIZE = 0, 3, 12, 15
-# state: committed peak (penetration, force), damping and friction work so far
-PEAK_X, PEAK_F, DAMPED, RUBBED = 0, 1, 2, 3
-STATE_SIZE = 4
+# state: committed peak (penetration, force), damping and friction work so far, and the
+# friction's stick displacement (3, world)
+PEAK_X, PEAK_F, DAMPED, RUBBED, STICK = 0, 1, 2, 3, 4
+STATE_SIZE = 7
 # outputs (both families; the pair family adds columns after OUT_COMMON)
 (OUT_NORMAL, OUT_ELASTIC, OUT_DAMPING, OUT_FRICTION, OUT_FRICTION_VEC, OUT_RESULTANT,
  OUT_PENETRATION, OUT_RATE, OUT_POINT, OUT_DIRECTION, OUT_SLIP, OUT_STORED, OUT_DISSIPATED,
@@ -113,24 +117,46 @@ def normal_force(law_x, law_y, law_n, k, amp, f_par, r, delta, rate, dt, state, 
 
 @numba.njit(cache=True)
 def friction_force(f_par, r, f_n, vel, n, dt, state, next_state, out):
-    """Regularised Coulomb friction on the body whose relative velocity at the force point is
-    ``vel`` [m/s]: F_t = -mu F_n v_t / max(|v_t|, v_s), into ``out[r, OUT_FRICTION_VEC:+3]``.
+    """Coulomb friction on the body whose relative velocity at the force point is ``vel``
+    [m/s], into ``out[r, OUT_FRICTION_VEC:+3]``.
 
-    Also writes |F_t|, the slip speed |v_t| and the friction work (trial) to ``next_state``.
+    F_t = -k_t s - mu F_n v_t / max(|v_t|, v_s), held to |F_t| <= mu F_n: the regularised
+    Coulomb term plus, with a stick stiffness k_t > 0, an elastic stick displacement s (state
+    STICK, in the tangent plane) advanced by v_t dt and shortened to k_t |s| = mu F_n while the
+    contact slides. The regularised term alone (k_t = 0) cannot hold a static tangential load:
+    the contact creeps at v_s times the load's share of mu F_n. s is dropped when the contact
+    opens. Also writes |F_t|, the slip speed |v_t|, the stick energy (added to OUT_STORED) and
+    the friction work, what the contact did not store, to ``next_state``.
     """
     vn = vel[0] * n[0] + vel[1] * n[1] + vel[2] * n[2]
     t0, t1, t2 = vel[0] - vn * n[0], vel[1] - vn * n[1], vel[2] - vn * n[2]
     speed = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-    mu = f_par[r, FRICTION]
-    gain = 0.0
-    if mu > 0.0 and f_n > 0.0 and speed > 0.0:
-        gain = mu * f_n / max(speed, f_par[r, FRICTION_VELOCITY])
-    out[r, OUT_FRICTION_VEC] = -gain * t0
-    out[r, OUT_FRICTION_VEC + 1] = -gain * t1
-    out[r, OUT_FRICTION_VEC + 2] = -gain * t2
-    out[r, OUT_FRICTION] = gain * speed
+    mu, k = f_par[r, FRICTION], f_par[r, FRICTION_STIFFNESS]
+    s0, s1, s2 = state[r, STICK], state[r, STICK + 1], state[r, STICK + 2]
+    stored_before = 0.5 * k * (s0 * s0 + s1 * s1 + s2 * s2)
+    sn = s0 * n[0] + s1 * n[1] + s2 * n[2]  # into this step's tangent plane, then slipped
+    s0, s1, s2 = s0 - sn * n[0] + t0 * dt, s1 - sn * n[1] + t1 * dt, s2 - sn * n[2] + t2 * dt
+    f0 = f1 = f2 = 0.0
+    if mu > 0.0 and f_n > 0.0:
+        cap, gain = mu * f_n, mu * f_n / max(speed, f_par[r, FRICTION_VELOCITY])
+        f0, f1, f2 = -k * s0 - gain * t0, -k * s1 - gain * t1, -k * s2 - gain * t2
+        size = np.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+        if size > cap:  # sliding: Coulomb, the stick spring no longer than the cap allows
+            f0, f1, f2 = f0 * cap / size, f1 * cap / size, f2 * cap / size
+            stick = k * np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+            if stick > cap:
+                s0, s1, s2 = s0 * cap / stick, s1 * cap / stick, s2 * cap / stick
+    if k == 0.0 or f0 == 0.0 and f1 == 0.0 and f2 == 0.0:
+        s0 = s1 = s2 = 0.0
+    stored = 0.5 * k * (s0 * s0 + s1 * s1 + s2 * s2)
+    next_state[r, STICK], next_state[r, STICK + 1], next_state[r, STICK + 2] = s0, s1, s2
+    out[r, OUT_FRICTION_VEC], out[r, OUT_FRICTION_VEC + 1], out[r, OUT_FRICTION_VEC + 2] = \
+        f0, f1, f2
+    out[r, OUT_FRICTION] = np.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
     out[r, OUT_SLIP] = speed
-    next_state[r, RUBBED] = state[r, RUBBED] + gain * speed * speed * dt
+    out[r, OUT_STORED] += stored
+    next_state[r, RUBBED] = (state[r, RUBBED] - (f0 * t0 + f1 * t1 + f2 * t2) * dt
+                             - (stored - stored_before))
 
 
 @numba.njit(cache=True)
@@ -213,7 +239,8 @@ def characteristic_row(c, force_point) -> tuple:
     def si(q, default=0.0):
         return default if q is None else float(q.si)
     return (si(c.unloading_slope), si(c.elastic_limit), si(c.damping), si(c.damping_ramp),
-            si(c.friction), si(c.friction_velocity), force_point.fraction)
+            si(c.friction), si(c.friction_velocity), force_point.fraction,
+            si(c.friction_stiffness))
 
 
 def amplification_row(c, pool) -> int:

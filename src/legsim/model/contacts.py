@@ -19,7 +19,9 @@ Normal force (both families), F_n >= 0 always (a contact never pulls)::
 with ``F_el`` the loading law under MADYMO hysteresis model 1 (``unloading_slope``,
 ``elastic_limit``; no slope = elastic) and ``ramp`` MADYMO's ``DAMP_AMP_FUNC``: a linear ramp
 over ``damping_ramp``, or a table ``damping_amplification`` of the factor against penetration.
-Friction is regularised Coulomb, F_t = -mu F_n v_t / max(|v_t|, friction_velocity).
+Friction is regularised Coulomb, F_t = -mu F_n v_t / max(|v_t|, friction_velocity), plus an
+elastic stick displacement s with ``friction_stiffness`` k_t when given, F_t -= k_t s, held to
+|F_t| <= mu F_n: the regularised term alone lets a statically loaded contact creep.
 
 In the file::
 
@@ -172,6 +174,7 @@ class ContactCharacteristic(BaseModel):
     damping_amplification: DampingAmplification | None = None
     friction: Q("dimensionless", nonnegative=True) | None = None
     friction_velocity: Velocity | None = None
+    friction_stiffness: Q("linear_stiffness", positive=True) | None = None
 
     @model_validator(mode="after")
     def _consistent(self):
