@@ -7,7 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from legsim.engine.build import build
+from legsim.forces.contact_plane import FRICTION, PlaneContactTable
+from legsim.forces.laws import LawPool
+from legsim.scenario import builtin
 from legsim.scenario.pulse import Pulse
+from legsim.scenario.run import apply_overrides
 from legsim.scenario.schema import ScenarioError, scenario_from_dict
 
 
@@ -60,3 +65,16 @@ def test_bad_scenarios_name_the_key(change, fragment):
         scenario_from_dict({**BASE, **change}, label="bad.toml")
     assert str(info.value).startswith("bad.toml: ")
     assert fragment in str(info.value)
+
+
+def test_scenario_friction_reaches_every_footplate_contact(model):
+    """``footplate.friction`` is the foot-plate coefficient the contacts use; the paper's 0.6
+    leaves the model as it is."""
+    paper = builtin.load("low-force-dorsiflexed")
+    assert apply_overrides(model, paper) is model
+    data = paper.model_dump()
+    data["footplate"]["friction"] = 0.3
+    varied = apply_overrides(model, scenario_from_dict(data))
+    table = PlaneContactTable(build(varied), LawPool())
+    assert len(table.names) == 3
+    np.testing.assert_array_equal(table.f_par[:, FRICTION], 0.3)

@@ -48,12 +48,19 @@ HIP_KNEE = ("hip_rotation", "hip_slide", "knee_rotation", "knee_slide")
 
 
 def apply_overrides(model: Model, scenario: Scenario) -> Model:
-    """The model with the scenario's ``model_overrides`` applied (validated again)."""
-    if not scenario.model_overrides:
+    """The model with the scenario's footplate friction (on every footplate contact that has
+    friction) and its ``model_overrides`` applied, validated again; ``model`` when they change
+    nothing."""
+    plate = scenario.footplate
+    overrides = {f"plane_contacts.{name}.characteristic.friction.value": plate.friction
+                 for name, contact in model.plane_contacts.items()
+                 if plate is not None and contact.characteristic.friction is not None
+                 and contact.characteristic.friction.si != plate.friction}
+    overrides.update(scenario.model_overrides)
+    if not overrides:
         return model
     data = model.model_dump(mode="json", exclude_none=True)
-    return model_from_dict(data, label=f"{scenario.name} model_overrides",
-                           overrides=dict(scenario.model_overrides))
+    return model_from_dict(data, label=f"{scenario.name} model_overrides", overrides=overrides)
 
 
 def _rig_loads(built):
