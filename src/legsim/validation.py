@@ -72,7 +72,9 @@ def check_condition(condition: str, result: Result, injuries=()) -> list[Check]:
     i_tib = int(np.argmax(tibia_after))
     fibula_share = float(fibula[i_tib] / (tibia_after[i_tib] + fibula[i_tib]))
     _, ankle = _after(result, "ankle_dorsiflexion_deg")
-    ankle_change = float(np.max(ankle) - ankle[0])
+    # the trend is the sign of the largest excursion from t = 0: a brief wiggle toward
+    # dorsiflexion before a larger plantarflexion is not "toward dorsiflexion"
+    ankle_change = float(ankle[int(np.argmax(np.abs(ankle - ankle[0])))] - ankle[0])
     failed = [i.structure for i in injuries if getattr(i, "failed", False)]
     return [
         Check("peak footplate force", plate_peak, f"{peak_target:.0f} N +-5 %",
@@ -97,7 +99,8 @@ def check_condition(condition: str, result: Result, injuries=()) -> list[Check]:
         Check("peak gastrocnemius tension", float(np.max(gastrocnemius)), "< 10 N",
               float(np.max(gastrocnemius)) < 10.0, "N"),
         Check("fibula share of axial load at tibia peak", fibula_share, "reported", None),
-        Check(f"ankle flexion after impact ({trend})", ankle_change, "> 0 deg (dorsiflexion)",
+        Check(f"ankle's largest change after impact ({trend})", ankle_change,
+              "> 0 deg (dorsiflexion)",
               ankle_change > 0.0, "deg"),
         Check("injuries predicted", float(len(failed)), "none" if not failed else
               f"none ({', '.join(failed)})", not failed),

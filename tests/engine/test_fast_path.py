@@ -24,6 +24,7 @@ from legsim.scenario.run import HIP_KNEE, TRAVEL, prepare
 from legsim.scenario.schema import scenario_from_dict
 
 RELATIVE = 1e-12
+APPROACH_RELATIVE = 1e-8
 #: a positioning phase of 60 ms instead of 0.7 s (the same phases, shorter), to keep tests fast
 SHORT_POSITIONING = {"start_s": -0.06, "approach_gap_mm": 1.0,
                      "approach_acceleration_m_s2": 20.0, "harness_ramp_ms": 10.0,
@@ -76,16 +77,23 @@ def twins(engine):
     return plain, compiled
 
 
-def assert_same_records(plain, compiled):
+def assert_close(actual, desired, what, rtol=RELATIVE):
+    """Equal to ``rtol`` of the quantity's own scale: a value crossing zero keeps the absolute
+    roundoff of the arithmetic that made it, not a relative one."""
+    scale = float(np.max(np.abs(desired))) if np.size(desired) else 0.0
+    np.testing.assert_allclose(actual, desired, rtol=rtol, atol=rtol * scale, err_msg=what)
+
+
+def assert_same_records(plain, compiled, rtol=RELATIVE):
     assert len(plain.snapshots) == len(compiled.snapshots) > 0
     for field in FIELDS:
         a, b = plain.stacked(field), compiled.stacked(field)
         assert a.shape == b.shape and a.dtype == b.dtype, field
-        np.testing.assert_allclose(b, a, rtol=RELATIVE, atol=0.0, err_msg=field)
+        assert_close(b, a, field, rtol)
     assert compiled.data.time == plain.data.time
-    np.testing.assert_allclose(compiled.data.qpos, plain.data.qpos, rtol=RELATIVE, atol=0.0)
+    assert_close(compiled.data.qpos, plain.data.qpos, "qpos", rtol)
     for (family, a), (_, b) in zip(plain.forces.families(), compiled.forces.families()):
-        np.testing.assert_allclose(b.state, a.state, rtol=RELATIVE, atol=0.0, err_msg=family)
+        assert_close(b.state, a.state, family, rtol)
 
 
 @pytest.mark.parametrize("window", [loop.WINDOW, 64])
@@ -103,8 +111,8 @@ def test_impact_segment_matches_plain_loop(prepared, window, monkeypatch):
     assert len(compiled.snapshots) - start == 30
     assert compiled.steps - prepared.engine.steps == 300
     assert_same_records(plain, compiled)
-    np.testing.assert_array_equal(compiled.forces.plane_contacts.plate,
-                                  plain.forces.plane_contacts.plate)
+    # the prescribed plate is the same pulse evaluated per window or per step: equal to roundoff
+    assert_close(compiled.forces.plane_contacts.plate, plain.forces.plane_contacts.plate, "plate")
     # the plate moved: the pulse was applied, not a frozen plate
     travel = compiled.stacked("plate")[start:, 0:3] @ TRAVEL
     assert travel[-1] - travel[0] > 1e-3
@@ -112,7 +120,7 @@ def test_impact_segment_matches_plain_loop(prepared, window, monkeypatch):
     b = raw_result(compiled, scenario.name, scenario.output_rate_hz)
     assert a.names() == b.names()
     for name in a.names():
-        np.testing.assert_allclose(b[name], a[name], rtol=RELATIVE, atol=0.0, err_msg=name)
+        assert_close(b[name], a[name], name)
 
 
 def test_approach_with_stop_then_harness_ramp(model, prepared, monkeypatch):
@@ -142,8 +150,10 @@ def test_approach_with_stop_then_harness_ramp(model, prepared, monkeypatch):
 
     for engine in (plain, compiled):
         engine.progress = times.append
-        assert engine.advance(0.03, scenario.steps_per_sample, stop=in_contact)
-    assert_same_records(plain, compiled)
+        assert engine.advance(0.1, scenario.steps_per_sample, stop=in_contact)
+    # ~35 ms of the foot rolling onto the plate amplify the last-bit difference of the plate's
+    # prescribed position (per window against per step)
+    assert_same_records(plain, compiled, APPROACH_RELATIVE)
     assert times[:len(times) // 2] == times[len(times) // 2:]  # progress saw every snapshot
     assert times[-1] == compiled.stacked("time")[-1]
     t_contact = compiled.data.time
@@ -156,7 +166,7 @@ def test_approach_with_stop_then_harness_ramp(model, prepared, monkeypatch):
     compiled.on_step = HarnessRamp(compiled.on_step, **ramp)
     for engine in (plain, compiled):
         assert not engine.advance(5e-3, scenario.steps_per_sample)
-    assert_same_records(plain, compiled)
+    assert_same_records(plain, compiled, APPROACH_RELATIVE)
     harness = compiled.stacked("rig")[:, compiled.forces.rig.row("harness"), 0]
     assert 0.0 < harness[-1] < scenario.preload.harness_N  # ramping, half way or so
     np.testing.assert_array_equal(compiled.forces.rig.f_par, plain.forces.rig.f_par)

@@ -8,12 +8,14 @@ positionings (0.7 s of leg in the rig each) and eight impacts.
 
 from __future__ import annotations
 
+import copy
 import csv
 
 import numpy as np
 import pytest
 
 import legsim
+from legsim.forces import belt as B
 from legsim.injury import evaluate_injuries, evaluate_risk
 from legsim.injury.severity import injury_curve, parse_scale_spec, scale_pulse
 from legsim.scenario import builtin
@@ -214,15 +216,28 @@ def test_everted_foot_loads_the_deltoid_first(model):
 
 # --- Achilles rupture ---------------------------------------------------------------------------
 
-def test_achilles_rupture_unloads_the_tendon_and_the_tibia(model, low):
-    s, _, intact = low
+#: a soleus whose passive belt is taut from 20 deg plantarflexion, as its Maxwell branch: the
+#: tendon then holds a static tension whose loss the tibia must show
+TAUT_SOLEUS = {"muscles.soleus.slack_length": 0.3072699}
+
+
+def test_achilles_rupture_unloads_the_tendon_and_the_tibia(model):
+    data = scenario("low-force-dorsiflexed").model_dump()
+    data["model_overrides"] = dict(TAUT_SOLEUS)
+    s = scenario_from_dict(data)
+    prepared = prepare(model, s)
+    intact = legsim.simulate(model, s, prepared)
     tension = intact["achilles_tension_raw_N"]
-    positioned, impact = tension[intact.time_s < 0.0].max(), tension[intact.time_s >= 0.0].max()
-    assert impact > positioned + 50.0  # the impact loads the tendon beyond its preload
-    failure = 0.5 * (positioned + impact)  # ruptures in the impact, not in the positioning
-    data = s.model_dump()
-    data["model_overrides"] = {"achilles.failure_force": failure}
-    ruptured = legsim.simulate(model, scenario_from_dict(data))
+    at_start = tension[np.searchsorted(intact.time_s, 0.0)]
+    impact = tension[intact.time_s >= 0.0].max()
+    assert impact > at_start + 50.0  # the impact loads the tendon beyond its preload
+    failure = 0.5 * (at_start + impact)
+    # the tendon weakened from t = 0 on, so it ruptures in the impact, not in the positioning
+    weak = copy.copy(prepared)
+    weak.engine = copy.deepcopy(prepared.engine)
+    belts = weak.engine.forces.belts
+    belts.f_par[belts.i_par[:, B.GROUP] >= 0, B.GROUP_FAILURE] = failure
+    ruptured = legsim.simulate(model, s, weak)
     broken = ruptures(ruptured)
     assert set(broken) == {"muscle_soleus", "muscle_gastrocnemius"}
     t_r = broken["muscle_soleus"]
@@ -272,8 +287,8 @@ def test_scaled_table_pulse_scales_the_displacements():
 
 def test_scale_beyond_the_rig_is_refused():
     s = scenario("high-force-plantarflexed")
-    with pytest.raises(legsim.ScenarioError, match="x10"):
-        scale_pulse(s, 10.0)  # 17 m/s: beyond the 8 m/s of the rig
+    with pytest.raises(legsim.ScenarioError, match="x15"):
+        scale_pulse(s, 15.0)  # 9 m/s: beyond the 8 m/s of the rig
     with pytest.raises(ValueError, match="> 0"):
         scale_pulse(s, 0.0)
 

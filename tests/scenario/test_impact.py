@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from legsim.channels import metrics
+from legsim.forces import contact_plane as cp
 from legsim.model.loader import model_from_dict, read_toml
 from legsim.scenario import builtin
 from legsim.scenario.run import HIP_KNEE, prepare, simulate
@@ -134,9 +135,11 @@ def test_halving_the_step_changes_the_tibia_peak_little(model):
     assert abs(t1 - t2) < 1e-4
 
 
-@pytest.mark.parametrize("roll_deg, sign", [(15.0, 1.0), (-15.0, -1.0)])
+@pytest.mark.parametrize("roll_deg, sign", [(15.0, 1.0), (-15.0, -1.0), (30.0, 1.0),
+                                             (-30.0, -1.0)])
 def test_footplate_roll_inverts_or_everts_the_foot(model, roll_deg, sign):
-    """+ rotation_x_deg inverts the conformed foot, - everts it (validation.md)."""
+    """+ rotation_x_deg inverts the conformed foot, - everts it (validation.md). It needs the
+    friction to stick: a foot creeping on the rolled plate turned the other way at 30 deg."""
     data = read_toml(builtin.path("low-force-dorsiflexed"))
     data["duration_ms"] = 0.2
     data["footplate"]["rotation_x_deg"] = roll_deg
@@ -144,3 +147,13 @@ def test_footplate_roll_inverts_or_everts_the_foot(model, roll_deg, sign):
     inversion = (metrics.preload_level(r.time_s, r["ankle_inversion_deg"])
                  + metrics.preload_level(r.time_s, r["subtalar_inversion_deg"]))
     assert sign * inversion > 2.0, f"inversion at t = 0: {inversion:.2f} deg"
+
+
+@pytest.mark.parametrize("name", ["low-force-dorsiflexed", "high-force-plantarflexed"])
+def test_preloaded_foot_rests_on_the_pitched_plate(model, name):
+    """At t = 0 the preloaded foot sticks to the plate: each pad slides slower than 1 mm/s (a
+    friction that cannot stick let it creep at 22-31 mm/s), with its in-plane load below mu F_n."""
+    out = prepare(model, builtin.load(name)).engine.forces.plane_contacts.out
+    assert np.all(out[:, cp.OUT_NORMAL] > 10.0)
+    assert np.all(out[:, cp.OUT_SLIP] < 1e-3), out[:, cp.OUT_SLIP]
+    assert np.all(out[:, cp.OUT_FRICTION] < 0.6 * out[:, cp.OUT_NORMAL])

@@ -8,8 +8,9 @@ Per condition, with the model's one tissue set and one rig (nothing of the model
    condition's flexion at t = 0 after the preload has settled (validation.md: a plate normal to
    the tibia leaves a flexed foot on heel or ball alone), and ``preload.harness_N`` so that the
    tibia carries 350 N over -10...0 ms (the paper: the ankle compressed to half body weight);
-2. **pulse**: velocity and stroke of the parametric pulse (rise time fixed per condition) so
-   that the footplate force shows the condition's nominal peak and onset rate.
+2. **pulse**: velocity, ramp time and stroke of the parametric pulse so that the footplate force
+   shows the condition's nominal peak and onset rate; of the pulses that do, the slowest (see
+   :func:`fit_pulse`).
 
 ``--write`` stores the values in the scenario files, with the residuals in a comment.
 """
@@ -30,10 +31,10 @@ from legsim.scenario import builtin
 from legsim.scenario.run import prepare, simulate
 from legsim.scenario.schema import scenario_from_dict
 
-#: (peak footplate force [N], onset rate [N/s], ankle flexion at t = 0 [deg], pulse rise [ms])
+#: (peak footplate force [N], onset rate [N/s], ankle flexion at t = 0 [deg])
 TARGETS = {
-    "low-force-dorsiflexed": (3000.0, 750e3, 10.0, 1.0),
-    "high-force-plantarflexed": (6000.0, 600e3, -10.0, 3.0),
+    "low-force-dorsiflexed": (3000.0, 750e3, 10.0),
+    "high-force-plantarflexed": (6000.0, 600e3, -10.0),
 }
 TIBIA_PRELOAD_N = 350.0
 
@@ -73,55 +74,78 @@ def position(model, base: dict, flexion_deg: float, iterations: int = 5):
 
 
 def plate_measures(result):
-    """(peak, onset rate [N/s]) of the footplate force, from the preload level."""
+    """(peak [N], onset rate [N/s]) of the footplate force, from the preload level."""
     t, f = result.time_s, result["footplate_force_N"]
     preload = metrics.preload_level(t, f)
     rate, _, _ = metrics.onset_rate(t, f, preload)
     return metrics.peak(t, f)[0], rate
 
 
-def fit_pulse(model, base: dict, peak_n: float, rate: float, rise_ms: float):
-    """Velocity and stroke of the pulse for the peak force and onset rate."""
+#: the scan: plate velocities [m/s], velocity ramp times [ms], hold distances [mm]
+SCAN_VELOCITY = np.geomspace(0.3, 2.4, 16)
+SCAN_RAMP = (1.0, 2.0, 3.0, 5.0)
+SCAN_HOLD = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.5, 10.0)
+#: a scanned pulse is a candidate when both residuals are within the validation tolerances
+CANDIDATE = (0.05, 0.15)
+
+
+def fit_pulse(model, base: dict, peak_n: float, rate: float):
+    """The slowest pulse (velocity, ramp time, stroke) that gives the peak and the onset rate.
+
+    Peak and rate leave one of the pulse's three parameters free, and the force is not smooth in
+    them (contact onset, pad bottoming), so the pulses of a scan within half the tolerances are
+    candidates and the one with the lowest plate velocity is taken: the piston that pushes the
+    force up rather than kicking the leg into ringing. Its hold distance and ramp are then
+    polished by least squares on the two residuals at that velocity (all three parameters when
+    no scanned pulse is within the tolerances, from the best one).
+    """
     prepared = prepare(model, scenario_from_dict(base))
 
-    def stroke_of(x):  # the stroke is the two ramps (V x rise) plus a free hold distance
-        return math.exp(x[0]) * rise_ms + math.exp(x[1])
+    def residual(v, ramp_ms, hold_mm):
+        pulse = {"velocity_m_s": v, "rise_ms": ramp_ms, "stroke_mm": v * ramp_ms + hold_mm}
+        got_peak, got_rate = plate_measures(simulate(model, scenario_from_dict(
+            _with(base, footplate__pulse=pulse)), prepared))
+        return np.array([got_peak / peak_n - 1.0, got_rate / rate - 1.0])
 
-    def measure(x):
-        v = math.exp(x[0])
-        pulse = {"velocity_m_s": v, "rise_ms": rise_ms, "stroke_mm": stroke_of(x)}
-        data = _with(base, footplate__pulse=pulse)
-        return plate_measures(simulate(model, scenario_from_dict(data), prepared))
+    scan = [(v, ramp, hold, residual(v, ramp, hold)) for v in SCAN_VELOCITY
+            for ramp in SCAN_RAMP for hold in SCAN_HOLD]
+    candidates = [c for c in scan if np.all(np.abs(c[3]) <= CANDIDATE)]
+    if candidates:
+        v, ramp, hold, res = min(candidates, key=lambda c: (c[0], float(np.sum(c[3] ** 2))))
+        x0, lo, hi = [math.log(ramp), math.log(hold)], [math.log(0.5), math.log(0.05)], \
+            [math.log(8.0), math.log(60.0)]
 
-    def residual(x):
-        got_peak, got_rate = measure(x)
-        return [got_peak / peak_n - 1.0, got_rate / rate - 1.0]
+        def pulse_of(x):
+            return v, math.exp(x[0]), math.exp(x[1])
+    else:
+        v, ramp, hold, res = min(scan, key=lambda c: float(np.sum(c[3] ** 2)))
+        x0, lo, hi = [math.log(v), math.log(ramp), math.log(hold)], \
+            [math.log(0.1), math.log(0.5), math.log(0.05)], [math.log(8.0), math.log(8.0),
+                                                              math.log(60.0)]
 
-    # a coarse scan first: the response is not smooth everywhere (contact onset, bottoming)
-    grid = [(math.log(v), math.log(hold)) for v in (0.8, 1.2, 1.6, 2.0, 2.5)
-            for hold in (1.0, 2.5, 5.0, 8.0)]
-    scores = [np.sum(np.square(residual(x))) for x in grid]
-    x0 = grid[int(np.argmin(scores))]
-    fit = least_squares(residual, x0, bounds=([math.log(0.2), math.log(0.01)],
-                                              [math.log(8.0), math.log(70.0)]),
-                        diff_step=0.02, xtol=1e-4, ftol=1e-4, max_nfev=40)
-    v, stroke = math.exp(fit.x[0]), stroke_of(fit.x)
-    v = round(v, 4)
-    stroke = math.ceil(max(stroke, v * rise_ms) * 1e3) / 1e3  # rounded up: the ramps must fit
-    return v, stroke, fit.fun
+        def pulse_of(x):
+            return math.exp(x[0]), math.exp(x[1]), math.exp(x[2])
+    fit = least_squares(lambda x: residual(*pulse_of(x)), x0, bounds=(lo, hi), diff_step=0.02,
+                        xtol=1e-4, ftol=1e-4, max_nfev=40)
+    if np.sum(fit.fun ** 2) < np.sum(res ** 2):
+        (v, ramp, hold), res = pulse_of(fit.x), fit.fun
+    v, ramp = round(float(v), 4), round(ramp, 3)
+    stroke = math.ceil((v * ramp + hold) * 1e3) / 1e3  # rounded up: the ramps must fit
+    return v, ramp, stroke, residual(v, ramp, stroke - v * ramp)
 
 
 def calibrate(name: str):
     """Calibrated values and residuals of one built-in condition."""
-    peak_n, rate, flexion, rise_ms = TARGETS[name]
+    peak_n, rate, flexion = TARGETS[name]
     model = load_model()
     base = read_toml(builtin.path(name))
     pitch, harness, ankle, tibia = position(model, base, flexion)
     base = _with(base, footplate__rotation_y_deg=pitch, preload__harness_N=harness)
-    v, stroke, res = fit_pulse(model, base, peak_n, rate, rise_ms)
+    v, ramp_ms, stroke, res = fit_pulse(model, base, peak_n, rate)
     return {"rotation_y_deg": pitch, "harness_N": harness, "velocity_m_s": v,
-            "rise_ms": rise_ms, "stroke_mm": stroke, "ankle_at_0_deg": ankle,
-            "tibia_preload_N": tibia, "peak_residual": res[0], "rate_residual": res[1]}
+            "rise_ms": ramp_ms, "stroke_mm": stroke, "ankle_at_0_deg": ankle,
+            "tibia_preload_N": tibia, "peak_residual": float(res[0]),
+            "rate_residual": float(res[1])}
 
 
 def write(name: str, values: dict) -> None:
