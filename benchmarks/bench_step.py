@@ -5,7 +5,8 @@ Run:  python benchmarks/bench_step.py [--steps N] [--repeat R] [--json]
 Prints, from one run on this machine: the bare MuJoCo step of the same MjModel (our forces off;
 ``mj_step`` taking N steps in one call, and a Python loop of ``mj_step1`` + ``mj_step2``), the
 legsim step with every force family (the compiled loop, and the plain Python loop it replaced),
-their ratios, and the force overhead ``(legsim - bare) / bare``. Each repeat times every variant
+their ratios, and the force overhead ``(legsim - bare) / bare``; on the seated leg swinging
+free (no contact) and during the impact of ``low-force-dorsiflexed``. Each repeat times every variant
 once, interleaved, on a fresh engine; the numbers are medians of the repeats (the overhead is
 also given from the minima, the least disturbed repeats). The machine is
 shared: compare ratios measured in the same run only. ``benchmarks/run.py`` includes this.
@@ -95,7 +96,40 @@ def step_costs(steps: int = 20000, repeat: int = 5) -> dict:
     return med
 
 
-def report(med: dict) -> str:
+def impact_engine(model=None) -> Engine:
+    """``low-force-dorsiflexed`` positioned, 2 ms into its impact: pads loaded and sliding, the
+    footplate moving (what the converged 1e-5 s step is for)."""
+    import copy
+
+    from legsim.scenario import builtin
+    from legsim.scenario.run import prepare
+
+    scenario = builtin.load("low-force-dorsiflexed")
+    engine = copy.deepcopy(prepare(model or load_model(), scenario).engine)
+    engine.on_step.pulse = scenario.footplate.pulse.build()
+    engine.advance(2e-3, RECORD_EVERY)
+    return engine
+
+
+def impact_step_costs(steps: int = 2000, repeat: int = 5) -> dict:
+    """Medians [us per step] of the bare ``mj_step`` and the legsim step over ``steps`` steps
+    of the impact (from 2 ms on, on copies of one positioned engine), and the force overhead."""
+    import copy
+
+    start = impact_engine()
+    start.advance(10 * start.dt, RECORD_EVERY)  # JIT from the cache
+    runs = {"bare_mj_step_nstep_us": [], "legsim_step_us": []}
+    for _ in range(repeat):
+        runs["bare_mj_step_nstep_us"].append(1e6 * bare_native(copy.deepcopy(start), steps))
+        runs["legsim_step_us"].append(1e6 * legsim_loop(copy.deepcopy(start), steps))
+    med = {key: statistics.median(values) for key, values in runs.items()}
+    bare, legsim = med["bare_mj_step_nstep_us"], med["legsim_step_us"]
+    med["force_overhead_per_bare_step"] = (legsim - bare) / bare
+    med["steps"], med["repeat"] = steps, repeat
+    return med
+
+
+def report(med: dict, impact: dict | None = None) -> str:
     lines = [(f"step cost: {med['steps']} steps per run, median of {med['repeat']}; "
               f"families {', '.join(med['families'])}")]
     for key in ("bare_mj_step_nstep_us", "bare_step1_step2_us", "legsim_step_us",
@@ -105,6 +139,13 @@ def report(med: dict) -> str:
                 "force_overhead_per_bare_loop_step", "plain_loop_force_overhead_per_bare_step",
                 "force_overhead_per_bare_step_of_minima"):
         lines.append(f"  {key:<40}{med[key]:8.2f}")
+    if impact is not None:
+        lines.append(f"impact step cost (low-force-dorsiflexed from 2 ms, {impact['steps']} steps, "
+                     f"median of {impact['repeat']})")
+        for key in ("bare_mj_step_nstep_us", "legsim_step_us"):
+            lines.append(f"  {key:<40}{impact[key]:8.2f} us/step")
+        lines.append(f"  {'force_overhead_per_bare_step':<40}"
+                     f"{impact['force_overhead_per_bare_step']:8.2f}")
     return "\n".join(lines)
 
 
@@ -114,8 +155,8 @@ def main(argv=None):
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     args = p.parse_args(argv)
-    med = step_costs(args.steps, args.repeat)
-    print(json.dumps(med, indent=2) if args.json else report(med))
+    med, impact = step_costs(args.steps, args.repeat), impact_step_costs(repeat=args.repeat)
+    print(json.dumps({**med, "impact": impact}, indent=2) if args.json else report(med, impact))
 
 
 if __name__ == "__main__":

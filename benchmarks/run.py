@@ -127,7 +127,8 @@ def sweep_throughput(runs: int, workers=(1, 2)) -> dict:
 
 
 def report(results: dict) -> str:
-    lines = [bench_step.report(results["step"]), "built-in scenarios (median wall, s):"]
+    lines = [bench_step.report(results["step"], results["impact_step"]),
+             "built-in scenarios (median wall, s):"]
     for name, r in results["scenarios"].items():
         lines.append(f"  {name:<26} full {r['full_s']:6.2f}  positioning {r['positioning_s']:6.2f}"
                      f"  impact {r['impact_s']:5.2f} (stepping {r['impact_stepping_s']:5.3f} for "
@@ -156,6 +157,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     results = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]},
                "step": bench_step.step_costs(args.steps, max(args.repeat, 5)),
+               "impact_step": bench_step.impact_step_costs(repeat=max(args.repeat, 5)),
                "scenarios": scenario_times(args.repeat),
                "cold_start": cold_start(args.repeat),
                "sweep": ({"skipped": "--no-sweep"} if args.no_sweep
