@@ -93,8 +93,8 @@ def fit_pulse(model, base: dict, peak_n: float, rate: float):
     """The slowest pulse (velocity, ramp time, stroke) that gives the peak and the onset rate.
 
     Peak and rate leave one of the pulse's three parameters free, and the force is not smooth in
-    them (contact onset, pad bottoming), so the pulses of a scan within half the tolerances are
-    candidates and the one with the lowest plate velocity is taken: the piston that pushes the
+    them (contact onset, pad bottoming), so the pulses of a scan within the validation
+    tolerances are candidates and the one with the lowest plate velocity is taken: the piston that pushes the
     force up rather than kicking the leg into ringing. Its hold distance and ramp are then
     polished by least squares on the two residuals at that velocity (all three parameters when
     no scanned pulse is within the tolerances, from the best one).
