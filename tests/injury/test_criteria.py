@@ -176,3 +176,19 @@ def test_margin_histories(tendon_result, tendon_section):
                                tendon_result["achilles_tension_N"] / 4600.0, rtol=1e-15)
     assert histories["medial_malleolus"].shape == tendon_result.time_s.shape
     assert np.all(np.isnan(histories["medial_malleolus"]))
+
+
+def test_positioning_transients_are_not_judged_but_ruptures_are(tendon_section):
+    """A 5 kN spike at -15 ms (the set-up before the intrusion) fails nothing; the judged peak is
+    the intrusion's. An engine rupture at -15 ms still fails its structure."""
+    t = time_base()
+    result = make_result(t, {"achilles_tension_N": _triangle(t + 0.02, 5000.0, 0.005)
+                             + _triangle(t, 1000.0, 0.008),
+                             "ligament_atfl_N": _triangle(t + 0.02, 400.0, 0.005)})
+    achilles, atfl, _ = evaluate_injuries(result, tendon_section)
+    assert not achilles.failed and achilles.peak == pytest.approx(1000.0)
+    assert achilles.peak_time_s == pytest.approx(0.008, abs=1e-12)
+    assert not atfl.failed and atfl.peak == pytest.approx(0.0)
+    result.events.append(Event(-0.015, "rupture", "ligament_atfl", 400.0))
+    _, atfl, _ = evaluate_injuries(result, tendon_section)
+    assert atfl.failed and atfl.time_s == pytest.approx(-0.015)

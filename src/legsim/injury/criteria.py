@@ -10,6 +10,11 @@ Load-cell criteria read the raw bracket channels (``<cell>_force_z_N``, ``<cell>
 compression is a negative Fz) and filter them at the criterion's CFC (600 for the tibia, as the
 Tibia Index prescribes) before combining them, since J211 filters before any computation.
 
+Criteria judge the intrusion, t >= 0 (as the summary's peaks): before it the positioning phase
+is the model's set-up, whose start-up transient (the leg released with its syndesmosis
+pretensioned, at -0.7 s) gave the fibula 7 N m and every ligament its 40 N before anything
+touched the foot. A rupture the engine records counts at any time.
+
 Fractures are flags only: a failed bone criterion never releases a bracket or changes the run.
 The paper predicts fracture by comparing element forces with published failure values, and
 that is what is reproduced here. Releasing a bracket at the first fracture would make every
@@ -35,6 +40,7 @@ __all__ = [
     "criterion_history",
     "evaluate_injuries",
     "first_exceedance",
+    "impact_samples",
     "margin_histories",
     "reads",
     "revised_tibia_index",
@@ -178,6 +184,12 @@ def first_exceedance(t, y, level) -> float | None:
     return float(t[k - 1] + (level - y[k - 1]) * (t[k] - t[k - 1]) / (y[k] - y[k - 1]))
 
 
+def impact_samples(result: Result) -> np.ndarray:
+    """Mask of the samples the criteria judge: t >= 0 (all of a record that has none)."""
+    keep = np.asarray(result.time_s) >= 0.0
+    return keep if keep.any() else np.ones_like(keep)
+
+
 def _ruptures(result: Result, criterion: Criterion):
     """Rupture events the result records for the criterion's elements, earliest first."""
     wanted = set(criterion.rupture_elements)
@@ -201,7 +213,8 @@ def _evaluate(result: Result, name: str, criterion: Criterion) -> Injury:
         return Injury(**common, failed=False, evaluated=False, time_s=None, peak=None,
                       peak_time_s=None, margin=None,
                       note=f"not evaluated: channel {missing.channel} missing")
-    t = result.time_s
+    keep = impact_samples(result)  # filtered over the whole record first, then judged
+    t, y = result.time_s[keep], y[keep]
     i = int(np.argmax(y))
     peak, peak_time = float(y[i]), float(t[i])
     time = first_exceedance(t, y, threshold)

@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from legsim.channels.result import Result
+from legsim.injury.criteria import impact_samples
 from legsim.model.injury import InjurySection, RiskFunction, RiskKind, weakest_confidence
 
 __all__ = [
@@ -121,15 +122,17 @@ def _entry(result: Result, function: RiskFunction) -> dict:
     if function.channel not in result:
         return {**entry, "status": f"not evaluated: channel {function.channel} missing",
                 "peak": None, "peak_time_s": None, "probability": None}
-    y = result[function.channel]
+    keep = impact_samples(result)
+    y, t = result[function.channel][keep], result.time_s[keep]
     i = int(np.argmax(y))
     return {**entry, "status": "evaluated", "peak": float(y[i]),
-            "peak_time_s": float(result.time_s[i]),
+            "peak_time_s": float(t[i]),
             "probability": float(probability(function, y[i]))}
 
 
 def evaluate_risk(result: Result, injury_section: InjurySection) -> dict:
-    """Each risk function's probability at the peak of its input channel over the whole record.
+    """Each risk function's probability at the peak of its input channel over the intrusion
+    (t >= 0, :func:`~legsim.injury.criteria.impact_samples`).
 
     Parameters
     ----------
