@@ -286,7 +286,8 @@ class BeltTable:
             if belt.maxwell is not None:
                 if belt.maxwell.slack_length is not None:
                     self.f_par[r, MAXWELL_SLACK] = belt.maxwell.slack_length.si
-                x, y = _elongation_table(belt.maxwell.spring, slack)
+                # a spring law in strain is a strain of the branch's own slack length
+                x, y = _elongation_table(belt.maxwell.spring, self.f_par[r, MAXWELL_SLACK])
                 self.i_par[r, SPRING_LAW] = pool.add(x, y)
                 linear = belt.maxwell.spring.kind.value == "linear"
                 self.i_par[r, SPRING_LINEAR] = int(linear)
