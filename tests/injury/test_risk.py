@@ -95,3 +95,15 @@ def test_risk_with_missing_channel_is_not_evaluated():
     risk = evaluate_risk(make_result(t, {}), section(risk={"w": fn}))
     assert risk["w"]["status"] == "not evaluated: channel footplate_force_N missing"
     assert risk["w"]["probability"] is None and risk["w"]["p50"] == pytest.approx(9300.0)
+
+
+def test_risk_reads_the_intrusion_peak_not_the_positioning(builtin_injury):
+    """A 9 kN spike at -15 ms (before the intrusion) does not set the risk; the 4 kN peak of
+    the intrusion does."""
+    t = time_base()
+    force = (9000.0 * np.exp(-0.5 * ((t + 0.015) / 0.002) ** 2)
+             + 4000.0 * np.exp(-0.5 * ((t - 0.012) / 0.004) ** 2))
+    kuppa = evaluate_risk(make_result(t, {"tibia_compression_distal_N": force}),
+                          builtin_injury)["kuppa2001_lower_tibia_axial"]
+    assert kuppa["peak"] == pytest.approx(4000.0, rel=1e-6)
+    assert kuppa["peak_time_s"] == pytest.approx(0.012)
