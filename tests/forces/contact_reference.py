@@ -55,6 +55,14 @@ def hysteresis(x, xt, yt, peak_x, peak_f, slope, limit):
             law_integral(xt, yt, peak_x) - peak_f ** 2 / (2 * slope))
 
 
+def assert_matches(checks, trial, tol=1e-12):
+    """Every (got, want, scale) of ``checks`` agrees to ``tol`` of max(scale, |want|)."""
+    for got, want, size in checks:
+        want = np.asarray(want)
+        err = np.max(np.abs(np.asarray(got) - want)) / max(size, np.max(np.abs(want)))
+        assert err < tol, (trial, got, want)
+
+
 # -- one body's motion -------------------------------------------------------------------------
 
 
@@ -127,6 +135,7 @@ def plane_reference(body, shape, table, f, plate, state, dt):
 
 
 def fibonacci_sphere(count):
+    """Quasi-uniform unit vectors (count, 3): the Fibonacci lattice."""
     i = np.arange(count) + 0.5
     z = 1.0 - 2.0 * i / count
     r = np.sqrt(1.0 - z * z)

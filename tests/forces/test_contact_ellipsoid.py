@@ -76,7 +76,6 @@ def random_pair(rng, semi1, semi2, depth):
 
 def test_kernel_matches_reference_on_random_states():
     rng = np.random.default_rng(3)
-    worst = 0.0
     for trial in range(150):
         semi1, semi2 = rng.uniform(0.008, 0.025, 3), rng.uniform(0.008, 0.025, 3)
         char = ref.characteristic(BONE, slope=rng.choice([None, 8e6]), damping=100.0,
@@ -114,12 +113,7 @@ def test_kernel_matches_reference_on_random_states():
                   (o[cp.OUT_STORED], expect["stored"], 1.0),
                   (o[cp.OUT_DISSIPATED], expect["dissipated"], 1.0),
                   (table.next_state[0], expect_state, 1.0)]
-        for got, want, size in checks:
-            want = np.asarray(want)
-            err = np.max(np.abs(np.asarray(got) - want)) / max(size, np.max(np.abs(want)))
-            worst = max(worst, err)
-            assert err < 1e-12, (trial, got, want)
-    assert worst < 1e-12
+        ref.assert_matches(checks, trial)
 
 
 def test_force_acts_along_the_common_normal_equal_and_opposite():

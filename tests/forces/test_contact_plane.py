@@ -98,7 +98,6 @@ def random_body(rng, n_plate, p0, semi_axes, depth):
 def test_kernel_matches_reference_on_random_states():
     rng = np.random.default_rng(11)
     stick_rng = np.random.default_rng(12)  # the friction's stick draws, apart from the poses
-    worst = 0.0
     for trial in range(300):
         semi = rng.uniform(0.01, 0.04, 3)
         char = ref.characteristic(HEEL, slope=rng.choice([None, 4.4e6]), damping=300.0,
@@ -140,12 +139,7 @@ def test_kernel_matches_reference_on_random_states():
                   (o[cp.OUT_STORED], expect["stored"], 1.0),
                   (o[cp.OUT_DISSIPATED], expect["dissipated"], 1.0),
                   (table.next_state[0], expect_state, 1.0)]
-        for got, want, size in checks:
-            want = np.asarray(want)
-            err = np.max(np.abs(np.asarray(got) - want)) / max(size, np.max(np.abs(want)))
-            worst = max(worst, err)
-            assert err < 1e-12, (trial, got, want)
-    assert worst < 1e-12
+        ref.assert_matches(checks, trial)
 
 
 def test_normal_force_never_pulls_and_is_zero_when_apart():

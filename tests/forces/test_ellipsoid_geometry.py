@@ -18,6 +18,7 @@ Oracles
 import mujoco
 import numpy as np
 import pytest
+from contact_reference import fibonacci_sphere
 from scipy.spatial.transform import Rotation
 
 from legsim.forces.ellipsoid_geometry import (
@@ -33,15 +34,6 @@ N_POSES = 200
 BRUTE_REL_TOL = 0.01
 # MuJoCo GJK/EPA run to ccd_tolerance = 1e-6; 1e-5 m is the agreement asked for.
 MUJOCO_TOL = 1e-5
-
-
-def fibonacci_sphere(count):
-    """Quasi-uniform unit vectors (count, 3)."""
-    i = np.arange(count) + 0.5
-    z = 1.0 - 2.0 * i / count
-    r = np.sqrt(1.0 - z * z)
-    phi = np.pi * (1.0 + 5.0 ** 0.5) * i
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
 SURFACE_SAMPLES = fibonacci_sphere(4000)

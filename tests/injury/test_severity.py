@@ -190,12 +190,16 @@ def ligament_margins(result, model, names):
             for n in names}
 
 
+def rupture_times(result, names):
+    """Rupture times [s] of those of the ligaments ``names`` that ruptured."""
+    broken = ruptures(result)
+    return [broken[f"ligament_{n}"] for n in names if f"ligament_{n}" in broken]
+
+
 def test_inverted_foot_ruptures_a_lateral_ligament_first(model):
     result = rolled_run(model, +ROLL_DEG)
     assert after_start(result, "ankle_inversion_deg").max() > 10.0  # the talus inverts
-    broken = ruptures(result)
-    lateral = [broken[f"ligament_{n}"] for n in LATERAL if f"ligament_{n}" in broken]
-    medial = [broken[f"ligament_{n}"] for n in MEDIAL if f"ligament_{n}" in broken]
+    lateral, medial = rupture_times(result, LATERAL), rupture_times(result, MEDIAL)
     assert lateral, f"no lateral rupture; margins {ligament_margins(result, model, LATERAL)}"
     assert not medial or min(lateral) < min(medial)
     assert max(ligament_margins(result, model, LATERAL).values()) > \
@@ -205,9 +209,7 @@ def test_inverted_foot_ruptures_a_lateral_ligament_first(model):
 def test_everted_foot_loads_the_deltoid_first(model):
     result = rolled_run(model, -ROLL_DEG)
     assert after_start(result, "ankle_inversion_deg").min() < -10.0  # the talus everts
-    broken = ruptures(result)
-    lateral = [broken[f"ligament_{n}"] for n in LATERAL if f"ligament_{n}" in broken]
-    medial = [broken[f"ligament_{n}"] for n in MEDIAL if f"ligament_{n}" in broken]
+    lateral, medial = rupture_times(result, LATERAL), rupture_times(result, MEDIAL)
     assert medial, f"no deltoid rupture; margins {ligament_margins(result, model, MEDIAL)}"
     assert not lateral or min(medial) < min(lateral)
     assert max(ligament_margins(result, model, MEDIAL).values()) > \

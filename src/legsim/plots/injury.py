@@ -28,6 +28,17 @@ def _failure_line(ax) -> None:
     ax.axhline(1.0, color="k", lw=1.0, ls="--", label="failure (margin 1)")
 
 
+def _finish(fig, axes, path, legend_columns: int) -> Figure:
+    """Grid and legend on every axis, laid out, saved to ``path`` unless None."""
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, ncol=legend_columns)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path)
+    return fig
+
+
 def injury_curve_plot(curve, path: str | Path | None = None) -> Figure:
     """Margin per structure and probability per risk function against peak footplate force.
 
@@ -70,13 +81,7 @@ def injury_curve_plot(curve, path: str | Path | None = None) -> Figure:
     bottom.set_ylim(-0.02, 1.02)
     bottom.set_ylabel("injury probability")
     bottom.set_xlabel("peak footplate force (kN)")
-    for ax in (top, bottom):
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=6, ncol=2)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path)
-    return fig
+    return _finish(fig, (top, bottom), path, legend_columns=2)
 
 
 def structure_margin_histories(result, model) -> dict[str, np.ndarray]:
@@ -131,9 +136,4 @@ def margin_plot(result, model, path: str | Path | None = None, start_s: float = 
     ax.set_xlabel("time from footplate motion start (ms)")
     ax.set_ylabel("margin (value / threshold)")
     ax.set_title(f"{result.scenario}: injury margins", fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=6, ncol=3)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path)
-    return fig
+    return _finish(fig, (ax,), path, legend_columns=3)
