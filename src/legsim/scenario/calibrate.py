@@ -87,6 +87,8 @@ SCAN_RAMP = (1.0, 2.0, 3.0, 5.0)
 SCAN_HOLD = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.5, 10.0)
 #: a scanned pulse is a candidate when both residuals are within the validation tolerances
 CANDIDATE = (0.05, 0.15)
+#: polishing bounds of (velocity [m/s], ramp [ms], hold [mm])
+POLISH_BOUNDS = ((0.1, 0.5, 0.05), (8.0, 8.0, 60.0))
 
 
 def fit_pulse(model, base: dict, peak_n: float, rate: float):
@@ -94,10 +96,10 @@ def fit_pulse(model, base: dict, peak_n: float, rate: float):
 
     Peak and rate leave one of the pulse's three parameters free, and the force is not smooth in
     them (contact onset, pad bottoming), so the pulses of a scan within the validation
-    tolerances are candidates and the one with the lowest plate velocity is taken: the piston that pushes the
-    force up rather than kicking the leg into ringing. Its hold distance and ramp are then
-    polished by least squares on the two residuals at that velocity (all three parameters when
-    no scanned pulse is within the tolerances, from the best one).
+    tolerances are candidates and the one with the lowest plate velocity is taken: the piston
+    that pushes the force up rather than kicking the leg into ringing. Its hold distance and
+    ramp are then polished by least squares on the two residuals at that velocity (all three
+    parameters when no scanned pulse is within the tolerances, from the best one).
     """
     prepared = prepare(model, scenario_from_dict(base))
 
@@ -110,26 +112,22 @@ def fit_pulse(model, base: dict, peak_n: float, rate: float):
     scan = [(v, ramp, hold, residual(v, ramp, hold)) for v in SCAN_VELOCITY
             for ramp in SCAN_RAMP for hold in SCAN_HOLD]
     candidates = [c for c in scan if np.all(np.abs(c[3]) <= CANDIDATE)]
-    if candidates:
+    if candidates:  # the slowest candidate; its velocity stays
         v, ramp, hold, res = min(candidates, key=lambda c: (c[0], float(np.sum(c[3] ** 2))))
-        x0, lo, hi = [math.log(ramp), math.log(hold)], [math.log(0.5), math.log(0.05)], \
-            [math.log(8.0), math.log(60.0)]
-
-        def pulse_of(x):
-            return v, math.exp(x[0]), math.exp(x[1])
-    else:
+        fixed, lo, hi = (v,), POLISH_BOUNDS[0][1:], POLISH_BOUNDS[1][1:]
+    else:  # none: the best of the scan, all three free
         v, ramp, hold, res = min(scan, key=lambda c: float(np.sum(c[3] ** 2)))
-        x0, lo, hi = [math.log(v), math.log(ramp), math.log(hold)], \
-            [math.log(0.1), math.log(0.5), math.log(0.05)], [math.log(8.0), math.log(8.0),
-                                                              math.log(60.0)]
+        fixed, lo, hi = (), POLISH_BOUNDS[0], POLISH_BOUNDS[1]
 
-        def pulse_of(x):
-            return math.exp(x[0]), math.exp(x[1]), math.exp(x[2])
-    fit = least_squares(lambda x: residual(*pulse_of(x)), x0, bounds=(lo, hi), diff_step=0.02,
-                        xtol=1e-4, ftol=1e-4, max_nfev=40)
+    def pulse_of(x):  # (v, ramp, hold) from the free parameters' logarithms
+        return (*fixed, *np.exp(x))
+
+    x0 = np.log((v, ramp, hold)[len(fixed):])
+    fit = least_squares(lambda x: residual(*pulse_of(x)), x0, bounds=(np.log(lo), np.log(hi)),
+                        diff_step=0.02, xtol=1e-4, ftol=1e-4, max_nfev=40)
     if np.sum(fit.fun ** 2) < np.sum(res ** 2):
         (v, ramp, hold), res = pulse_of(fit.x), fit.fun
-    v, ramp = round(float(v), 4), round(ramp, 3)
+    v, ramp, hold = round(float(v), 4), round(float(ramp), 3), float(hold)
     stroke = math.ceil((v * ramp + hold) * 1e3) / 1e3  # rounded up: the ramps must fit
     return v, ramp, stroke, residual(v, ramp, stroke - v * ramp)
 
@@ -161,16 +159,21 @@ def write(name: str, values: dict) -> None:
             f"{100 * values['peak_residual']:+.2f} %, onset-rate residual "
             f"{100 * values['rate_residual']:+.2f} %, ankle at t = 0 "
             f"{values['ankle_at_0_deg']:.2f} deg, tibia preload {values['tibia_preload_N']:.1f} N")
-    text = re.sub(r"^# calibrated by python -m legsim.scenario.calibrate.*\n", "", text, flags=re.MULTILINE)
+    text = re.sub(r"^# calibrated by python -m legsim.scenario.calibrate.*\n", "", text,
+                  flags=re.MULTILINE)
     text = text.replace("[footplate.pulse]", note + "\n[footplate.pulse]", 1)
     path.write_text(text)
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("names", nargs="*", default=list(TARGETS), choices=list(TARGETS) + [[]])
+    p.add_argument("names", nargs="*", metavar="NAME",
+                   help=f"conditions to calibrate (default: all of {', '.join(TARGETS)})")
     p.add_argument("--write", action="store_true", help="store the result in the scenario files")
     args = p.parse_args(argv)
+    unknown = sorted(set(args.names) - set(TARGETS))
+    if unknown:  # argparse's choices cannot take an empty nargs="*" list on every Python
+        p.error(f"unknown condition {', '.join(unknown)}; choose from {', '.join(TARGETS)}")
     for name in args.names or list(TARGETS):
         values = calibrate(name)
         print(name, {k: (round(v, 4) if isinstance(v, float) else v) for k, v in values.items()},
