@@ -1,12 +1,15 @@
-"""A leg at rest after the harness ramp is held without steps, its slow creep taken in the last
-50 ms before the harness lock (``positioning.hold_at_rest``): it reaches t = 0 as the leg
-stepped through the whole phase does.
+"""A leg at rest after the harness ramp creeps on hastened (its Maxwell dampers and friction slip
+faster, up to a creep speed) and the clock is held for the time saved
+(``positioning.hold_at_rest``): it reaches t = 0 as the leg stepped through the whole phase
+does.
 
-For the built-in conditions and for seeded points spread over the scenario's domain (plate
-pitch and roll, harness and bracing preload up to heavy, knee and ankle start), a held run and
-one stepped throughout (``hold_at_rest = false``) agree at t = 0: tibia preload (mean over
--10...0 ms), plantar and footplate forces within 0.01 %, ankle and subtalar angles within
-0.002 deg, and the impact peaks of footplate and tibia within 0.01 %.
+For the built-in conditions, rolled, pitched and heavily preloaded variants and seeded points
+spread over the scenario's domain (plate pitch and roll, harness and bracing preload up to
+heavy, knee and ankle start), a held run and one stepped throughout (``hold_at_rest = false``)
+agree at t = 0: tibia preload (mean over -10...0 ms), plantar and footplate forces within
+0.01 %, ankle and subtalar angles within 0.002 deg, and the impact peaks of footplate and tibia
+within 0.01 %. A leg not at rest early enough (a plate pitched -20 deg, its forefoot sliding) is
+stepped throughout.
 """
 
 from __future__ import annotations
@@ -15,9 +18,10 @@ import numpy as np
 import pytest
 
 from legsim.channels import metrics
+from legsim.forces.kernel import ForceSystem
 from legsim.model.loader import read_toml
 from legsim.scenario import builtin
-from legsim.scenario.run import simulate
+from legsim.scenario.run import prepare, simulate
 from legsim.scenario.schema import scenario_from_dict
 
 ANGLES = ("ankle_dorsiflexion_deg", "ankle_inversion_deg", "subtalar_inversion_deg")
@@ -62,15 +66,23 @@ def _changed(base: str, **changes) -> dict:
     return {**point, **changes}
 
 
-#: the built-ins, a rolled and a heavily preloaded variant (each held at rest), and seeded
-#: points (of these four only the last comes to rest before the lock: the others are stepped
-#: throughout and must agree exactly)
-CASES = [("low-force-dorsiflexed", None), ("high-force-plantarflexed", None),
-         ("high-force-plantarflexed", _changed("high-force-plantarflexed", roll=-15.0)),
-         ("low-force-dorsiflexed", _changed("low-force-dorsiflexed", harness=2000.0))] + [
+#: variants of the built-ins that come to rest early and are held: rolled, pitched and heavily
+#: preloaded
+HELD = [("high-force-plantarflexed", _changed("high-force-plantarflexed", roll=-15.0)),
+        ("high-force-plantarflexed", _changed("high-force-plantarflexed", roll=15.0)),
+        ("high-force-plantarflexed", _changed("high-force-plantarflexed", pitch=10.0)),
+        ("low-force-dorsiflexed", _changed("low-force-dorsiflexed", harness=2000.0)),
+        ("low-force-dorsiflexed", _changed("low-force-dorsiflexed", harness=1500.0,
+                                           bracing=300.0))]
+#: a plate pitched -20 deg: the forefoot slides, the leg is not at rest early enough
+SLIDING = ("low-force-dorsiflexed", _changed("low-force-dorsiflexed", pitch=-20.0))
+#: the built-ins, the variants above, and seeded points (of these four only the last comes to
+#: rest early enough: the others are stepped throughout and must agree exactly)
+CASES = [("low-force-dorsiflexed", None), ("high-force-plantarflexed", None), *HELD, SLIDING] + [
     ("low-force-dorsiflexed" if i % 2 == 0 else "high-force-plantarflexed", p)
     for i, p in enumerate(_seeded_points())]
-IDS = ["A", "B", "B-rolled-15", "A-harness-2000"] + [f"seeded{i}" for i in range(4)]
+IDS = ["A", "B", "B-rolled-15", "B-rolled+15", "B-pitched+10", "A-harness-2000",
+       "A-harness-1500-bracing-300", "A-pitched-20"] + [f"seeded{i}" for i in range(4)]
 
 
 @pytest.fixture(scope="module", params=range(len(CASES)), ids=IDS)
@@ -99,9 +111,28 @@ def test_the_built_ins_are_held_and_take_fewer_steps(model):
         assert saved == round(_held_ms(held)[0] * 1e-3 / step)  # the held time, no step in it
 
 
-def test_a_rolled_and_a_heavily_preloaded_leg_are_held(model):
-    held = [bool(_held_ms(simulate(model, _variant(b, p, True)))) for b, p in CASES[2:4]]
-    assert held == [True, True]  # the rolled and the heavily preloaded variant come to rest
+def test_rolled_pitched_and_heavily_preloaded_legs_are_held(model):
+    held = [bool(_held_ms(simulate(model, _variant(b, p, True)))) for b, p in HELD]
+    assert held == [True] * len(HELD)
+
+
+def test_a_leg_not_at_rest_early_enough_is_stepped_throughout(model):
+    held, stepped = (simulate(model, _variant(*SLIDING, hold)) for hold in (True, False))
+    assert not _held_ms(held)
+    assert held.solver["steps"] == stepped.solver["steps"]
+    np.testing.assert_array_equal(held["mt1_contact_N"], stepped["mt1_contact_N"])
+
+
+def test_the_creep_is_hastened_only_before_the_lock(model):
+    """After the positioning every Maxwell damper and friction term has the model's value again
+    (the impact runs on the leg's own rates)."""
+    prepared = prepare(model, _variant("low-force-dorsiflexed", None, True))
+    assert any(e.what.startswith("leg at rest") for e in prepared.events)
+    engine = prepared.engine
+    fresh = ForceSystem(engine.built)
+    for family in ("belts", "plane_contacts", "ellipsoid_contacts"):
+        np.testing.assert_array_equal(getattr(engine.forces, family).f_par,
+                                      getattr(fresh, family).f_par)
 
 
 def test_the_record_keeps_one_rate_and_holds_the_state(runs):

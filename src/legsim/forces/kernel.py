@@ -36,7 +36,7 @@ import copy
 import numpy as np
 
 from legsim.forces import belt as blt
-from legsim.forces import contact_ellipsoid, contact_plane, restraint, rig_loads
+from legsim.forces import contact, contact_ellipsoid, contact_plane, restraint, rig_loads
 from legsim.forces.laws import LawPool
 from legsim.forces.registry import STATUS_STRIDE, Kernel  # noqa: F401 (status codes)
 
@@ -135,6 +135,24 @@ class ForceSystem:
         if not hasattr(table, "maxwell_damping"):
             table.maxwell_damping = table.f_par[:, blt.MAXWELL_DAMPING].copy()
         table.f_par[:, blt.MAXWELL_DAMPING] = table.maxwell_damping / factor
+
+    def hasten_creep(self, factor: float) -> None:
+        """Run the leg's slow creep ``factor`` times faster from now on (1 restores it): the
+        Maxwell dampers (:meth:`hasten_maxwell`) and the contacts' regularised friction, whose
+        slip velocity v_s + mu F_n dt w (``contact.friction_force``) is multiplied by
+        ``factor`` through v_s and w. At ``factor`` times the speeds both give the forces of
+        the old speeds, so a leg slow enough to be quasi-static takes the same path in
+        1/``factor`` of the time (``scenario.run._settle``)."""
+        self.hasten_maxwell(factor)
+        columns = [contact.FRICTION_VELOCITY, contact.INV_MASS, contact.INV_INERTIA,
+                   contact.INV_MASS2, contact.INV_INERTIA2]
+        for table in (getattr(self, "plane_contacts", None),
+                      getattr(self, "ellipsoid_contacts", None)):
+            if table is None:
+                continue
+            if not hasattr(table, "slip_terms"):
+                table.slip_terms = table.f_par[:, columns].copy()
+            table.f_par[:, columns] = table.slip_terms * factor
 
     def commit(self):
         """Accept the trial states of every family."""

@@ -14,11 +14,11 @@ Phases (the paper's model environment), with the scenario's ``[positioning]`` ti
 2. heel and ball in contact: the plate stops, hip and knee are unlocked, the harness mass is
    released: the harness force rises to ``harness_N`` along the tibia toward the foot (half-cosine
    over ``harness_ramp_ms``), as does the bracing pull down on the knee;
-   once the ramp is over and the leg at rest (``positioning.hold_at_rest``), what is left is
-   a slow creep as the ligaments' Maxwell elements relax (time constant 0.1 s): the leg is held
-   without steps up to 50 ms before the lock and stepped over the last 50 ms with its Maxwell
-   dampers hastened by the ratio of the times (``_settle``), so it reaches the lock as it would
-   have, in 25-40 % fewer steps on the built-ins;
+   once the ramp is over and the leg has stopped ringing (``positioning.hold_at_rest``), what is
+   left is a slow creep as the ligaments' Maxwell elements relax (time constant 0.1 s): it is
+   stepped with the Maxwell dampers and the friction slip hastened up to a creep speed, back to
+   its own speed at the lock, and the clock is held (no steps) for the time saved (``_settle``),
+   so the leg reaches the lock as it would have, in 30-45 % fewer steps on the built-ins;
 3. ``harness_lock_s`` (-0.01 s): the mass is locked: the harness becomes a strap of fixed length
    (tension only, ``rig.harness_locked_stiffness``);
 4. t = 0: the plate translates in -X by the intrusion pulse, or, with an impactor drive, moves
@@ -77,12 +77,18 @@ LEVEL_PLATE_ANKLE_DEG = 3.5
 #: the leg is at rest when over ``REST_WINDOW_S`` [s] no coordinate moves faster than
 #: ``REST_SPEED`` and none departs from its mean speed by more than ``REST_WOBBLE`` (what still
 #: rings beside the slow creep under the relaxing Maxwell elements) [rad/s or m/s]
-REST_SPEED = 3e-4
+REST_SPEED = 1e-3
 REST_WOBBLE = 1e-4
 REST_WINDOW_S = 5e-3
-#: a leg at rest is held, then stepped over the last ``CREEP_S`` [s] before the harness lock
-#: with its Maxwell dampers hastened (``_settle``)
-CREEP_S = 0.05
+#: a leg at rest later than this before the harness lock [s] is stepped up to it (a leg that
+#: came to rest late was sensitive to any change of its creep: 1e-4 of the heel force)
+REST_BEFORE_LOCK_S = 0.2
+#: a leg at rest creeps on hastened (``_settle``) in windows of ``CREEP_WINDOW_S`` [s], at
+#: most ``CREEP_SPEED`` fast [rad/s or m/s] (2e-3 moved the forefoot forces of heavily
+#: preloaded legs by up to 1e-4), its hastening back to 1 over the last ``CREEP_EASE_S`` [s]
+CREEP_WINDOW_S = 2.5e-3
+CREEP_SPEED = 1e-3
+CREEP_EASE_S = 0.01
 
 
 def apply_overrides(model: Model, scenario: Scenario) -> Model:
@@ -295,40 +301,63 @@ def _position(engine: Engine, scenario: Scenario, plate: _Plate, events: list) -
 
 
 def _settle(engine: Engine, scenario: Scenario, ramp_end: float, events: list) -> None:
-    """Step from the harness ramp on until the leg is at rest (every speed at most
-    ``REST_SPEED`` over ``REST_WINDOW_S``, after the ramp's end), then take the slow creep left
-    up to ``CREEP_S`` before the harness lock in the ``CREEP_S`` before it: the leg is held
-    (:meth:`~legsim.engine.step.Engine.hold`, no steps) for the rest of that time, then stepped
-    with its Maxwell dampers hastened by the ratio, so that they relax as over the whole time
-    while the leg follows them slowly. Ends at a sample time."""
+    """Step from the harness ramp on until the leg has stopped ringing, then take its slow creep
+    (the ligaments' Maxwell elements relaxing) up to the harness lock faster, if it is at rest
+    early enough; otherwise return, and the leg is stepped up to the lock as before.
+
+    The leg is at rest when over ``REST_WINDOW_S`` no coordinate departs from its mean speed by
+    more than ``REST_WOBBLE`` and none moves faster than ``REST_SPEED``, at least
+    ``REST_BEFORE_LOCK_S`` before the lock. From there it is stepped in windows of
+    ``CREEP_WINDOW_S`` with its creep hastened s times (``ForceSystem.hasten_creep``: Maxwell
+    dampers and friction slip), each window standing for s times its length of creep:
+    s = ``CREEP_SPEED`` / (the creep speed of the window before), at least 1, and at most
+    1 + (the creep time left) / ``CREEP_EASE_S``, so that it is back to 1 at the lock and the leg
+    arrives with its own creep speed. The clock is then held (no steps) for the creep time the
+    windows took in less time, up to the lock. Ends at a sample time."""
     pos, forces = scenario.positioning, engine.forces
     record_every = scenario.positioning_steps_per_sample
     period = record_every * engine.dt
     window = max(round(REST_WINDOW_S / period), 1) * period
-    creep_from = pos.harness_lock_s - CREEP_S
-    while engine.time + window <= creep_from + 0.5 * engine.dt:
+    latest = pos.harness_lock_s - REST_BEFORE_LOCK_S
+    while True:
+        if engine.time + window > latest + 0.5 * engine.dt:
+            return  # not at rest early enough: stepped up to the lock
         rows = len(engine.snapshots)
         engine.advance(window, record_every)
         if engine.time < ramp_end - 0.5 * engine.dt:
             continue
         speeds = engine.stacked("qvel")[rows:]
         wobble = speeds - speeds.mean(axis=0)  # what still rings, beside the slow creep
-        if np.max(np.abs(speeds)) > REST_SPEED or np.max(np.abs(wobble)) > REST_WOBBLE:
-            continue
-        held = round((creep_from - engine.time) / period) * period
-        if held <= 0.0:
-            return
-        hasten = (held + CREEP_S) / CREEP_S
-        events.append(Event(engine.time, f"leg at rest (speeds <= {REST_SPEED:g}): held "
-                            f"{1e3 * held:.1f} ms, then the Maxwell dampers {hasten:.2f} times "
-                            "faster", value=held))
-        engine.hold(held, record_every)
-        forces.hasten_maxwell(hasten)
-        try:
-            engine.advance(pos.harness_lock_s - engine.time, record_every)
-        finally:
-            forces.hasten_maxwell(1.0)
+        if np.max(np.abs(speeds)) <= REST_SPEED and np.max(np.abs(wobble)) <= REST_WOBBLE:
+            break
+    at_rest, creep = engine.time, float(np.max(np.abs(speeds)))
+    step = max(round(CREEP_WINDOW_S / period), 1) * period
+    reached, fastest = at_rest, 1.0  # the creep time the state has reached [s]
+    try:
+        while pos.harness_lock_s - reached > 0.5 * period:
+            left = pos.harness_lock_s - reached
+            hasten = max(min(CREEP_SPEED / max(creep, 1e-12), 1.0 + left / CREEP_EASE_S), 1.0)
+            if hasten * step > left:  # the last window: it ends at the lock
+                hasten = max(left / step, 1.0)
+                if left < step:
+                    step = round(left / period) * period
+            forces.hasten_creep(hasten)
+            rows = len(engine.snapshots)
+            engine.advance(step, record_every)
+            reached += hasten * step
+            fastest = max(fastest, hasten)
+            creep = float(np.max(np.abs(engine.stacked("qvel")[rows:]))) / hasten
+    finally:
+        forces.hasten_creep(1.0)
+    held = round((pos.harness_lock_s - engine.time) / period) * period
+    if held <= 0.0:
         return
+    events.append(Event(engine.time, f"leg at rest from t = {at_rest:.4f} s (ringing <= "
+                        f"{REST_WOBBLE:g}, speeds <= {REST_SPEED:g}): its creep up to the lock "
+                        f"taken in {1e3 * (engine.time - at_rest):.1f} ms of steps, Maxwell dampers "
+                        f"and friction slip up to {fastest:.1f} times faster; held "
+                        f"{1e3 * held:.1f} ms", value=held))
+    engine.hold(held, record_every)
 
 
 class Prepared:

@@ -216,8 +216,8 @@ class Positioning(BaseModel):
     approach_acceleration_m_s2: float = Field(2.0, gt=0.0, le=100.0, allow_inf_nan=False)
     harness_ramp_ms: float = Field(200.0, gt=0.0, le=2000.0, allow_inf_nan=False)
     harness_lock_s: float = Field(-0.01, lt=0.0, ge=-1.0, allow_inf_nan=False)
-    #: once the leg is at rest after the harness ramp, hold it without steps and take its slow
-    #: Maxwell creep over the last 50 ms before the lock (scenario.run._settle); False steps the
+    #: once the leg is at rest after the harness ramp, take its slow Maxwell creep up to the lock
+    #: hastened and hold the clock for the time saved (scenario.run._settle); False steps the
     #: whole phase (the reference the held positioning is checked against)
     hold_at_rest: bool = True
 
