@@ -18,10 +18,13 @@ import numpy as np
 import pytest
 
 from legsim.channels import metrics
+from legsim.engine.build import build
+from legsim.forces import belt as blt
+from legsim.forces import contact as cnt
 from legsim.forces.kernel import ForceSystem
 from legsim.model.loader import read_toml
 from legsim.scenario import builtin
-from legsim.scenario.run import prepare, simulate
+from legsim.scenario.run import simulate
 from legsim.scenario.schema import scenario_from_dict
 
 ANGLES = ("ankle_dorsiflexion_deg", "ankle_inversion_deg", "subtalar_inversion_deg")
@@ -123,16 +126,35 @@ def test_a_leg_not_at_rest_early_enough_is_stepped_throughout(model):
     np.testing.assert_array_equal(held["mt1_contact_N"], stepped["mt1_contact_N"])
 
 
-def test_the_creep_is_hastened_only_before_the_lock(model):
-    """After the positioning every Maxwell damper and friction term has the model's value again
-    (the impact runs on the leg's own rates)."""
-    prepared = prepare(model, _variant("low-force-dorsiflexed", None, True))
-    assert any(e.what.startswith("leg at rest") for e in prepared.events)
-    engine = prepared.engine
-    fresh = ForceSystem(engine.built)
-    for family in ("belts", "plane_contacts", "ellipsoid_contacts"):
-        np.testing.assert_array_equal(getattr(engine.forces, family).f_par,
-                                      getattr(fresh, family).f_par)
+def _friction(table, row, speed, factor):
+    """The regularised friction force (stick spring off) of contact ``row`` sliding at
+    ``speed`` [m/s] under a 100 N normal force, its rates hastened ``factor`` times."""
+    f_par = table.f_par.copy()
+    f_par[row, cnt.FRICTION_STIFFNESS] = 0.0
+    inv_mass = f_par[row, cnt.INV_MASS] + 0.01 * f_par[row, cnt.INV_INERTIA]  # |r| = 0.1 m
+    state, out = np.zeros_like(table.state), np.zeros_like(table.out)
+    cnt.friction_force(f_par, row, 100.0, np.array([speed, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]),
+                       2.5e-5, inv_mass, state, state.copy(), out)
+    return out[row, cnt.OUT_FRICTION_VEC]
+
+
+def test_the_hastened_creep_gives_the_forces_of_the_slower_one(model):
+    """``hasten_creep(s)``: at s times the speed the friction of every plantar pad (below its
+    slip velocity, where it is rate dependent) and the Maxwell dampers' rates are those of the
+    leg's own speed; ``hasten_creep(1)`` gives back the model's values bit for bit."""
+    forces = ForceSystem(build(model))
+    pads, belts = forces.plane_contacts, forces.belts
+    before = {name: getattr(forces, name).f_par.copy() for name in ("plane_contacts", "belts")}
+    slow = [_friction(pads, row, 1e-3, 1.0) for row in range(len(pads.names))]
+    forces.hasten_creep(8.0)
+    for row, own in enumerate(slow):
+        assert abs(own) > 0.1  # a real friction force, below the 60 N of sliding at mu 0.6
+        assert _friction(pads, row, 8e-3, 8.0) == pytest.approx(own, rel=1e-12)
+    maxwell = before["belts"][:, blt.MAXWELL_DAMPING]
+    np.testing.assert_allclose(belts.f_par[:, blt.MAXWELL_DAMPING], maxwell / 8.0, rtol=1e-15)
+    forces.hasten_creep(1.0)
+    for name, f_par in before.items():
+        np.testing.assert_array_equal(getattr(forces, name).f_par, f_par)
 
 
 def test_the_record_keeps_one_rate_and_holds_the_state(runs):
