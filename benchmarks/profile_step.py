@@ -46,11 +46,11 @@ FAMILY_NAMES = ("restraint", "belt", "plane_contact", "ellipsoid_contact", "rig"
 
 
 @numba.njit
-def _kernel_loop(n, time, dt, with_energy, arguments):
-    a = borrowed(arguments)
+def _kernel_loop(n, time, dt, with_energy, packed):
+    block, arguments, entries = packed
     total = 0
     for _ in range(n):
-        total += kernel.evaluate_step(time, dt, with_energy, a)
+        total += kernel.evaluate_step(time, dt, with_energy, block, arguments, entries)
     return total
 
 
@@ -108,10 +108,11 @@ def breakdown(engine, steps: int, repeat: int) -> dict:
         mujoco.mj_step(e.mj, e.data, nstep=n)
 
     out["mujoco_with_loads"] = _per_step(with_loads, steps, repeat)
+    packed = forces.packed(d)
     for energy in (False, True):
-        _kernel_loop(1, d.time, dt, energy, args)
+        _kernel_loop(1, d.time, dt, energy, packed)
         out[f"kernel_energy_{energy}"] = _per_step(
-            lambda n, energy=energy: _kernel_loop(n, d.time, dt, energy, args), steps, repeat)
+            lambda n, energy=energy: _kernel_loop(n, d.time, dt, energy, packed), steps, repeat)
     for k, name in enumerate(FAMILY_NAMES):
         _family_loop(1, k, dt, False, args)
         out[f"family_{name}"] = _per_step(

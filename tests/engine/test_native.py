@@ -92,7 +92,7 @@ def test_option_flags_point_at_the_model_options():
 
 def test_kernel_argument_positions_and_compiled_commit(skeleton):
     """``ARG_*`` and ``argument(name)`` name the arrays ``ForceSystem.arguments`` holds there, and
-    ``commit_states``
+    ``commit_states``, reading the arrays from the packed block (``ForceSystem.packed``),
     leaves every family's state equal to its trial state, as ``ForceSystem.commit`` does."""
     from legsim.engine.build import build
     from legsim.engine.step import Engine
@@ -116,7 +116,8 @@ def test_kernel_argument_positions_and_compiled_commit(skeleton):
         assert args[out] is table.out
         table.next_state[:] = rng.normal(size=table.next_state.shape)
     assert forces.restraints.state.size > 0  # the skeleton has restraints to commit
-    kernel.commit_states(args)
+    block, arguments, _ = forces.packed(d)
+    kernel.commit_states(block, arguments)
     for _, table in forces.families():
         np.testing.assert_array_equal(table.state, table.next_state)
 

@@ -30,6 +30,8 @@ it itself at the same recorded steps and ends the advance at the same step, with
 
 from __future__ import annotations
 
+import weakref
+
 import mujoco
 import numba
 import numpy as np
@@ -37,10 +39,19 @@ import numpy as np
 from legsim.engine import free_plate as fpl
 from legsim.engine.contact_stop import ContactStop, reached
 from legsim.engine.errors import RUNAWAY_SPEED, SimulationError
-from legsim.engine.native import (as_pointer, borrowed, data_time_offset, float64_at, int32_at,
-                                  mj_step1, mj_step2, option_flags)
+from legsim.engine.native import (
+    as_pointer,
+    borrowed,
+    data_time_offset,
+    float64_at,
+    int32_at,
+    mj_step1,
+    mj_step2,
+    option_flags,
+)
 from legsim.engine.recording import FIELDS, Segment, row_layout
 from legsim.forces.compile_options import KERNEL
+from legsim.forces.compiled_call import argument_at, pack
 from legsim.forces.contact_plane import OUT_PLATE
 from legsim.forces.kernel import (
     ARG_PLATE,
@@ -66,6 +77,8 @@ SENSOR = FIELDS.index("sensor")
 _NO_CONTACT_STOP = ContactStop((), 0.0)
 #: offsets of the option flags in the mjModel struct (libmujoco's layout: found once)
 _OFFSETS: list[tuple[tuple[int, int], int]] = []
+#: each live recording segment's packed arrays (``_packed_fields``)
+_PACKED_SEGMENTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @numba.njit(cache=True, inline="always")
@@ -78,8 +91,8 @@ def _speeds_ok(qvel, limit):
 
 @numba.njit(**KERNEL)
 def run_steps(model, data, steps, first_step, time, dt, record_every, stop_at_record,
-              runaway_speed, kernel_args, mj_arrays, plate_plan, rig_plan, prescribed,
-              record, row, flags, clock, all_stages, lean_stages, last_complete, free_plate,
+              runaway_speed, kernel_block, kernel_types, kernel_entries, mj_arrays, plate_plan, rig_plan, prescribed,
+              record_block, record_types, row, flags, clock, all_stages, lean_stages, last_complete, free_plate,
               contact_rows, contact_ends, contact_force):
     """Take up to ``steps`` steps of the engine whose MjModel/MjData live at ``model``/``data``.
 
@@ -97,18 +110,20 @@ def run_steps(model, data, steps, first_step, time, dt, record_every, stop_at_re
         Return after the first recorded step (a Python ``stop`` callback looks at it).
     runaway_speed : float
         Largest |qvel| accepted at a recorded step [rad/s or m/s].
-    kernel_args : tuple
-        ``ForceSystem.arguments(data)``.
+    kernel_block, kernel_types, kernel_entries : int, numba type, tuple of int
+        ``ForceSystem.packed(data)``: the force arguments packed into one block, its tuple
+        type, the family kernels' addresses (:mod:`legsim.forces.compiled_call`).
     mj_arrays : tuple
         ``(d.energy, d.xquat, d.eq_active, d.sensordata)``.
     plate_plan, rig_plan : ndarray, shapes (steps, 9) and (steps, nrig)
         Footplate (point, normal, velocity) and rig load magnitudes [N] of each step.
     prescribed : bool
         Apply the plans (False: the footplate and rig loads stay as they are).
-    record : tuple
-        The arrays of a recording segment, in ``recording.FIELDS`` order.
+    record_block, record_types : int, numba type
+        The arrays of a recording segment, in ``recording.FIELDS`` order, packed into one
+        block (:func:`legsim.forces.compiled_call.pack`), and their tuple type.
     row : int
-        First free row of ``record``.
+        First free row of the segment.
     flags : (int, int)
         Byte offsets of ``opt.disableflags`` and ``opt.enableflags`` in the mjModel struct
         (``native.option_flags``; negative: leave the flags alone).
@@ -137,11 +152,11 @@ def run_steps(model, data, steps, first_step, time, dt, record_every, stop_at_re
         and the time after the last step taken [s].
     """
     m, d = as_pointer(model), as_pointer(data)
-    args = borrowed(kernel_args)
     energy, xquat, eq_active, sensordata = borrowed(mj_arrays)
-    rec = borrowed(record)
-    qvel, plate, rig_f = args[ARG_QVEL], args[ARG_PLATE], args[ARG_RIG_F]
-    contact_out = args[ARG_PLATE_OUT]
+    qvel = argument_at(kernel_block, kernel_types, ARG_QVEL)
+    plate = argument_at(kernel_block, kernel_types, ARG_PLATE)
+    rig_f = argument_at(kernel_block, kernel_types, ARG_RIG_F)
+    contact_out = argument_at(kernel_block, kernel_types, ARG_PLATE_OUT)
     plate_loads = contact_out[:, OUT_PLATE:OUT_PLATE + 3]
     watch_contact = contact_ends.shape[0] > 0
     free = free_plate[fpl.MASS] > 0.0
@@ -163,20 +178,21 @@ def run_steps(model, data, steps, first_step, time, dt, record_every, stop_at_re
                 rig_f[r, MAGNITUDE] = rig_plan[k, r]
         if free:
             fpl.place(free_plate, plate)
-        status = evaluate_step(time, dt, recorded, args)
+        status = evaluate_step(time, dt, recorded, kernel_block, kernel_types, kernel_entries)
         if status != 0:
             return k, status, row, time
         if recorded:
-            record_state(rec, row, time, args, energy, xquat, eq_active)
+            record_state(record_block, record_types, row, time, kernel_block, kernel_types,
+                         energy, xquat, eq_active)
         mj_step2(m, d)
-        commit_states(args)
+        commit_states(kernel_block, kernel_types)
         if free:
             fpl.advance(free_plate, plate_loads, dt)
         time += dt
         if watch and clock_now[0] != time:  # reset, its clock too, on a NaN or huge qacc
             return k + 1, 0, row, time
         if recorded:
-            copy_vector(rec[SENSOR], row, sensordata)
+            copy_vector(argument_at(record_block, record_types, SENSOR), row, sensordata)
             row += 1
             if not _speeds_ok(qvel, runaway_speed):
                 return k + 1, RUNAWAY, row, time
@@ -233,7 +249,7 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
     """
     m, d, forces, dt = engine.mj, engine.data, engine.forces, engine.dt
     forces.bind(d)  # tables may have been rebuilt since the last advance (a deep copy)
-    kernel_args = forces.arguments(d)
+    kernel_block, kernel_types, kernel_entries = forces.packed(d)
     mj_arrays = (d.energy, d.xquat, d.eq_active, d.sensordata)
     layout = row_layout(d, forces)
     idle = Segment(layout, 0)  # the record arrays of calls that record nothing
@@ -258,8 +274,8 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
             first_row = segment.used
             taken, status, segment.used, time = run_steps(
                 m._address, d._address, steps, done, d.time, dt, record_every, pause,
-                RUNAWAY_SPEED, kernel_args, mj_arrays, plate_plan, rig_plan, plans.active,
-                segment.fields(), segment.used, flags, clock, all_stages, lean_stages,
+                RUNAWAY_SPEED, kernel_block, kernel_types, kernel_entries, mj_arrays, plate_plan, rig_plan, plans.active,
+                *_packed_fields(segment), segment.used, flags, clock, all_stages, lean_stages,
                 done + steps == n, free, contact.rows, contact.ends, contact.force_N)
             done += taken
             engine.steps += taken
@@ -276,6 +292,17 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
         return False
     finally:
         m.opt.disableflags, m.opt.enableflags = all_stages
+
+
+def _packed_fields(segment) -> tuple[int, object]:
+    """The block address and tuple type of a segment's arrays packed for ``run_steps``, packed
+    once per segment (the block is kept until the segment is gone)."""
+    fields = segment.fields()
+    cached = _PACKED_SEGMENTS.get(segment)
+    if cached is None or any(a is not b for a, b in zip(fields, cached[0])):
+        block, tuple_type = pack(fields)
+        cached = _PACKED_SEGMENTS[segment] = (fields, block, block.ctypes.data, tuple_type)
+    return cached[2], cached[3]
 
 
 def _offsets(m, d) -> tuple[tuple[int, int], int]:

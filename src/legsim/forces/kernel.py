@@ -7,9 +7,11 @@ between ``mj_step1`` and ``mj_step2``.
 The families are the ``FAMILY`` declarations of their modules, in ``FAMILIES_IN_ORDER``; the
 compiled call, ``commit_states``, ``record_state`` and the argument tuple are generated from
 them (:mod:`legsim.forces.registry`, which says how to add a family). The compiled step loop
-(:mod:`legsim.engine.loop`) calls ``evaluate_step`` with the tuple of
-``ForceSystem.arguments`` (its layout is ``KERNEL_ARGUMENTS``, ``family.array`` by name) and
-picks arrays out of it by the ``ARG_*`` positions (``argument("plane_contact.plate")``).
+(:mod:`legsim.engine.loop`) calls ``evaluate_step`` with ``ForceSystem.packed``: the arrays
+of ``ForceSystem.arguments`` (their layout is ``KERNEL_ARGUMENTS``, ``family.array`` by name)
+packed into one block, and the families' compiled kernels by address
+(:mod:`legsim.forces.compiled_call`); it reads arrays out of the block by the ``ARG_*``
+positions (``argument("plane_contact.plate")``).
 
 The force-element contract, shared by every family (joint restraints, belts, plane contacts,
 ellipsoid contacts, rig loads):
@@ -37,6 +39,7 @@ import numpy as np
 
 from legsim.forces import belt as blt
 from legsim.forces import contact_ellipsoid, contact_plane, restraint, rig_loads
+from legsim.forces.compiled_call import pack
 from legsim.forces.laws import LawPool
 from legsim.forces.registry import STATUS_STRIDE, Kernel  # noqa: F401 (status codes)
 
@@ -47,7 +50,8 @@ FAMILIES = tuple(f.name for f in FAMILIES_IN_ORDER)
 #: the compiled call of the model's families (the compiled step loop's)
 STANDARD = Kernel(FAMILIES_IN_ORDER)
 evaluate_forces, commit_states, record_state = STANDARD.evaluate, STANDARD.commit, STANDARD.record
-#: ``evaluate_forces`` taking the argument tuple (the compiled loop's, inlined there)
+#: ``evaluate_forces`` reading the arrays from the packed block, calling the kernels by
+#: address (the compiled loop's, inlined there)
 evaluate_step = STANDARD.evaluate_step
 
 #: the kernel's array arguments after (time, dt, with_energy), as ``ForceSystem.arguments``
@@ -82,7 +86,7 @@ class ForceSystem:
             setattr(self, family.attribute, family.make_table(built, self.pool, options))
         self.law_x, self.law_y, self.law_n = self.pool.arrays()
         self._rootid = np.ascontiguousarray(built.mj.body_rootid, dtype=np.int64)
-        self._args = None
+        self._args = self._packed = None
 
     def __deepcopy__(self, memo):
         # the bound argument list views one MjData's buffers: a copy binds to its own data
@@ -92,7 +96,8 @@ class ForceSystem:
             if key == "kernel":  # compiled code: shared
                 new.kernel = value
                 continue
-            setattr(new, key, None if key in ("_args", "_data") else copy.deepcopy(value, memo))
+            setattr(new, key, None if key in ("_args", "_data", "_packed")
+                    else copy.deepcopy(value, memo))
         return new
 
     def families(self):
@@ -111,6 +116,18 @@ class ForceSystem:
         self._args = self.kernel.bind(data, self._rootid, (self.law_x, self.law_y, self.law_n),
                                       tables)
         self._data = data
+
+    def packed(self, data) -> tuple[int, object, tuple[int, ...]]:
+        """The compiled loop's view of ``arguments(data)``: the address of the packed block,
+        its tuple type, and the family kernels' addresses (``block``, ``arguments`` and
+        ``entries`` of ``evaluate_step``; :mod:`legsim.forces.compiled_call`). Packed again
+        only when an argument is another array than last time; the block is held here."""
+        args = self.arguments(data)
+        if self._packed is None or any(a is not b for a, b in zip(args, self._packed[0])):
+            block, tuple_type = pack(args)
+            self._packed = (args, block, (block.ctypes.data, tuple_type,
+                                          self.kernel.entry_points(tuple_type)))
+        return self._packed[2]
 
     def evaluate(self, data, dt: float, with_energy: bool = True) -> int:
         """Write all loads into ``data.qfrc_applied`` and ``data.xfrc_applied``."""

@@ -98,6 +98,7 @@ from pathlib import Path
 import numba
 
 from legsim.forces.compile_options import KERNEL
+from legsim.forces.compiled_call import SCALAR_TYPES, SCALARS, argument_at, block_call, entry_point
 
 #: arguments every family may ask for, with what the generated call passes
 SHARED = {
@@ -115,7 +116,7 @@ _HEAD = ("qpos", "qvel", "xpos", "xmat", "xipos", "cvel", "subtree_com", "rootid
          "law_x", "law_y", "law_n")
 _TAIL = ("qfrc", "xfrc")
 #: the scalars the generated call receives before the argument tuple
-_SCALARS = ("time", "dt", "with_energy")
+_SCALARS = SCALARS
 #: status codes are (1 + family index) * STATUS_STRIDE + 1 + row
 STATUS_STRIDE = 1_000_000
 
@@ -301,41 +302,63 @@ def _variable(name: str) -> str:
 
 
 def kernel_source(families, tag: str) -> str:
-    """Python source of ``evaluate_forces_<tag>`` (the arrays as arguments),
-    ``evaluate_step_<tag>`` (the same with the argument tuple), ``commit_states_<tag>`` and
-    ``record_state_<tag>`` for ``families`` (in kernel order)."""
+    """Python source of ``evaluate_forces_<tag>`` (the arrays as arguments), and of
+    ``evaluate_step_<tag>``, ``commit_states_<tag>`` and ``record_state_<tag>`` (the arrays
+    read from the packed block, :mod:`legsim.forces.compiled_call`; the families called by
+    address through ``call_<index>``) for ``families`` (in kernel order)."""
     args = [_variable(n) for n in argument_names(families)]
-    body = ["    qfrc[:] = 0.0",
-            "    xfrc[:, :] = 0.0"]
-    for index, family in enumerate(families):
-        call = ", ".join(a if a in SHARED else _variable(family.name + a)
-                         for a in family.arguments)
-        body += [f"    status = kernel_{index}({call})",
-                 "    if status != 0:",
-                 f"        return {(index + 1) * STATUS_STRIDE} + status"]
-    body.append("    return 0")
-    lines = [f"def evaluate_forces_{tag}({', '.join(_SCALARS + tuple(args))}):", *body, "", "",
-             f"def evaluate_step_{tag}({', '.join(_SCALARS)}, args):"]
-    lines += [f"    {name} = args[{i}]" for i, name in enumerate(args)]
-    lines += [*body, "", "", f"def commit_states_{tag}(args):"]
     position = {n: i for i, n in enumerate(argument_names(families))}
+
+    def at(name):
+        return f"argument_at(block, arguments, {position[name]})"
+
+    def calls(call):
+        lines = []
+        for index, family in enumerate(families):
+            lines += [f"    status = {call(index, family)}",
+                      "    if status != 0:",
+                      f"        return {(index + 1) * STATUS_STRIDE} + status"]
+        return [*lines, "    return 0"]
+
+    lines = [f"def evaluate_forces_{tag}({', '.join(_SCALARS + tuple(args))}):",
+             "    qfrc[:] = 0.0",
+             "    xfrc[:, :] = 0.0",
+             *calls(lambda index, family: "kernel_{}({})".format(index, ", ".join(
+                 a if a in SHARED else _variable(family.name + a) for a in family.arguments))),
+             "", "", f"def evaluate_step_{tag}({', '.join(_SCALARS)}, block, arguments, entries):",
+             f"    qfrc = {at('qfrc')}",
+             f"    xfrc = {at('xfrc')}",
+             "    qfrc[:] = 0.0",
+             "    xfrc[:, :] = 0.0",
+             *calls(lambda index, family: f"call_{index}(entries[{index}], block, arguments, "
+                                          f"{', '.join(_SCALARS)})"),
+             "", "", f"def commit_states_{tag}(block, arguments):"]
     for family in families:
-        lines.append(f"    accept(args[{position[family.name + '.state']}], "
-                     f"args[{position[family.name + '.next_state']}])")
+        lines.append(f"    accept({at(family.name + '.state')}, "
+                     f"{at(family.name + '.next_state')})")
     if not families:
         lines.append("    pass")
-    lines += ["", "", f"def record_state_{tag}(rec, row, time, args, energy, xquat, eq_active):",
-              "    rec[0][row] = time",
-              f"    copy_vector(rec[1], row, args[{position['qpos']}])",
-              f"    copy_vector(rec[2], row, args[{position['qvel']}])",
-              "    copy_vector(rec[3], row, energy)",
-              f"    copy_matrix(rec[4], row, args[{position['xpos']}])",
-              "    copy_matrix(rec[5], row, xquat)",
-              "    copy_vector(rec[6], row, eq_active)"]
+    lines += ["", "", (f"def record_state_{tag}(fields, fields_type, row, time, block, "
+                       "arguments, energy, xquat, eq_active):"),
+              "    argument_at(fields, fields_type, 0)[row] = time",
+              f"    copy_vector(argument_at(fields, fields_type, 1), row, {at('qpos')})",
+              f"    copy_vector(argument_at(fields, fields_type, 2), row, {at('qvel')})",
+              "    copy_vector(argument_at(fields, fields_type, 3), row, energy)",
+              f"    copy_matrix(argument_at(fields, fields_type, 4), row, {at('xpos')})",
+              "    copy_matrix(argument_at(fields, fields_type, 5), row, xquat)",
+              "    copy_vector(argument_at(fields, fields_type, 6), row, eq_active)"]
     for k, name in enumerate(extra_fields(families)):  # outputs are 2-D, a plate 1-D
         copy = "copy_matrix" if name.endswith(".out") else "copy_vector"
-        lines.append(f"    {copy}(rec[{7 + k}], row, args[{position[name]}])")
+        lines.append(f"    {copy}(argument_at(fields, fields_type, {7 + k}), row, {at(name)})")
     return "\n".join(lines) + "\n"
+
+
+def kernel_parameters(families) -> tuple[tuple, ...]:
+    """Per family, its kernel's parameters as ``block_call`` takes them: a position in the
+    argument tuple, or the name of a scalar."""
+    position = {n: i for i, n in enumerate(argument_names(families))}
+    return tuple(tuple(a if a in _SCALARS else position[a if a in SHARED else family.name + a]
+                       for a in family.arguments) for family in families)
 
 
 def recorded_arrays(family) -> tuple[str, ...]:
@@ -399,12 +422,25 @@ class Kernel:
         if tag not in _BUILT:
             _BUILT[tag] = _compile(self.families, tag)
         self.evaluate, self.evaluate_step, self.commit, self.record = _BUILT[tag]
+        self._entries = {}
         #: recording fields after the engine's (family outputs, then the plate) and the
         #: argument each records
         self.field_sources = {
             (n.partition(".")[0] if n.endswith(".out") else n.partition(".")[2]): n
             for n in extra_fields(self.families)}
         self.fields = tuple(self.field_sources)
+
+    def entry_points(self, tuple_type) -> tuple[int, ...]:
+        """The address of each family's kernel compiled for the argument tuple's numba type
+        (``pack``), the ``entries`` of ``evaluate_step``: compiled, or loaded from numba's
+        cache, the first time in a process."""
+        if tuple_type not in self._entries:
+            scalar = dict(zip(SCALARS, SCALAR_TYPES))
+            self._entries[tuple_type] = tuple(
+                entry_point(family.kernel, tuple(scalar[p] if isinstance(p, str)
+                                                 else tuple_type[p] for p in parameters))
+                for family, parameters in zip(self.families, kernel_parameters(self.families)))
+        return self._entries[tuple_type]
 
     def bind(self, data, rootid, laws, tables) -> tuple:
         """The argument tuple for one MjData, the law pool ``laws`` (x, y, n) and the tables
@@ -440,9 +476,10 @@ def _compile(families, tag: str) -> tuple:
     """
     source = kernel_source(families, tag)
     namespace = {"__name__": __name__, "accept": accept, "copy_vector": copy_vector,
-                 "copy_matrix": copy_matrix}
-    for index, family in enumerate(families):
+                 "copy_matrix": copy_matrix, "argument_at": argument_at}
+    for index, (family, parameters) in enumerate(zip(families, kernel_parameters(families))):
         namespace[f"kernel_{index}"] = family.kernel
+        namespace[f"call_{index}"] = block_call(parameters)
     exec(compile(source, str(Path(__file__)), "exec"), namespace)  # noqa: S102 (our own source)
     inlined = [numba.njit(inline="always", **KERNEL)(namespace[f"{stem}_{tag}"])
                for stem in ("evaluate_step", "commit_states", "record_state")]
