@@ -79,6 +79,8 @@ _NO_CONTACT_STOP = ContactStop((), 0.0)
 _OFFSETS: list[tuple[tuple[int, int], int]] = []
 #: each live recording segment's packed arrays (``_packed_fields``)
 _PACKED_SEGMENTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: the segments of no rows, by layout (``_idle_segment``)
+_IDLE: dict[tuple, Segment] = {}
 
 
 @numba.njit(cache=True, inline="always")
@@ -252,7 +254,7 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
     kernel_block, kernel_types, kernel_entries = forces.packed(d)
     mj_arrays = (d.energy, d.xquat, d.eq_active, d.sensordata)
     layout = row_layout(d, forces)
-    idle = Segment(layout, 0)  # the record arrays of calls that record nothing
+    idle = _idle_segment(layout)  # the record arrays of calls that record nothing
     plans = Prescription(engine, min(n, WINDOW))
     all_stages = (int(m.opt.disableflags), int(m.opt.enableflags))
     lean_stages = (all_stages[0] | int(mujoco.mjtDisableBit.mjDSBL_SENSOR),
@@ -303,6 +305,15 @@ def _packed_fields(segment) -> tuple[int, object]:
         block, tuple_type = pack(fields)
         cached = _PACKED_SEGMENTS[segment] = (fields, block, block.ctypes.data, tuple_type)
     return cached[2], cached[3]
+
+
+def _idle_segment(layout) -> Segment:
+    """A segment of no rows for calls that record nothing, one per layout (packed once)."""
+    key = tuple((name, tuple(shape), np.dtype(dtype).str) for name, (shape, dtype)
+                in layout.items())
+    if key not in _IDLE:
+        _IDLE[key] = Segment(layout, 0)
+    return _IDLE[key]
 
 
 def _offsets(m, d) -> tuple[tuple[int, int], int]:

@@ -37,6 +37,9 @@ STATUS = types.int64
 #: and the types it passes them as
 SCALARS = ("time", "dt", "with_energy")
 SCALAR_TYPES = (types.float64, types.float64, types.boolean)
+#: the type references ``pack`` returns, by what numba types an array by (its class, dtype,
+#: dimensions and flags)
+_TUPLE_TYPES: dict[tuple, types.TypeRef] = {}
 #: numba's array structure, field by field (``pack`` writes it)
 _ARRAY_FIELDS = ("meminfo", "parent", "nitems", "itemsize", "data", "shape", "strides")
 
@@ -115,15 +118,22 @@ def _check_layout(tuple_type) -> None:
         raise TypeError(f"the packed layout of {tuple_type} is not numba's")
 
 
-def pack(arrays: tuple) -> tuple[np.ndarray, types.Type]:
+def pack(arrays: tuple) -> tuple[np.ndarray, types.TypeRef]:
     """The arrays as numba holds a tuple of them, without reference counts (a block of int64
-    words: its address is the ``block`` of :func:`argument_at`), and the tuple's numba type."""
-    tuple_type = numba.typeof(tuple(arrays))
-    _check_layout(tuple_type)
+    words: its address is the ``block`` of :func:`argument_at`), and a reference to the tuple's
+    numba type (the ``arguments`` of :func:`argument_at`: numba types a reference it is given
+    without building it anew, which a call from Python would otherwise do every time)."""
+    key = tuple((type(a), a.dtype, a.ndim, a.flags.num) for a in arrays)
+    arguments = _TUPLE_TYPES.get(key)
+    if arguments is None:  # numba's typeof is slow: ~10 us an array
+        tuple_type = numba.typeof(tuple(arrays))
+        _check_layout(tuple_type)
+        arguments = _TUPLE_TYPES[key] = types.TypeRef(tuple_type)
     words = []
     for a in arrays:
-        words += (0, 0, a.size, a.itemsize, a.ctypes.data, *a.shape, *a.strides)
-    return np.array(words, dtype=np.int64), tuple_type
+        words += (0, 0, a.size, a.itemsize, a.__array_interface__["data"][0], *a.shape,
+                  *a.strides)
+    return np.array(words, dtype=np.int64), arguments
 
 
 def entry_point(kernel, argument_types: tuple) -> int:

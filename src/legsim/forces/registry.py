@@ -430,10 +430,12 @@ class Kernel:
             for n in extra_fields(self.families)}
         self.fields = tuple(self.field_sources)
 
-    def entry_points(self, tuple_type) -> tuple[int, ...]:
+    def entry_points(self, arguments) -> tuple[int, ...]:
         """The address of each family's kernel compiled for the argument tuple's numba type
-        (``pack``), the ``entries`` of ``evaluate_step``: compiled, or loaded from numba's
-        cache, the first time in a process."""
+        (``arguments``, a reference to it, as ``pack`` returns it), the ``entries`` of
+        ``evaluate_step``: compiled, or loaded from numba's cache, the first time in a
+        process."""
+        tuple_type = arguments.instance_type
         if tuple_type not in self._entries:
             scalar = dict(zip(SCALARS, SCALAR_TYPES))
             self._entries[tuple_type] = tuple(
