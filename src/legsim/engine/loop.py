@@ -93,9 +93,9 @@ def _speeds_ok(qvel, limit):
 
 @numba.njit(**KERNEL)
 def run_steps(model, data, steps, first_step, time, dt, record_every, stop_at_record,
-              runaway_speed, kernel_block, kernel_types, kernel_entries, mj_arrays, plate_plan, rig_plan, prescribed,
-              record_block, record_types, row, flags, clock, all_stages, lean_stages, last_complete, free_plate,
-              contact_rows, contact_ends, contact_force):
+              runaway_speed, kernel_block, kernel_types, kernel_entries, mj_arrays, plate_plan,
+              rig_plan, prescribed, record_block, record_types, row, flags, clock, all_stages,
+              lean_stages, last_complete, free_plate, contact_rows, contact_ends, contact_force):
     """Take up to ``steps`` steps of the engine whose MjModel/MjData live at ``model``/``data``.
 
     Parameters
@@ -251,7 +251,6 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
     """
     m, d, forces, dt = engine.mj, engine.data, engine.forces, engine.dt
     forces.bind(d)  # tables may have been rebuilt since the last advance (a deep copy)
-    kernel_block, kernel_types, kernel_entries = forces.packed(d)
     mj_arrays = (d.energy, d.xquat, d.eq_active, d.sensordata)
     layout = row_layout(d, forces)
     idle = _idle_segment(layout)  # the record arrays of calls that record nothing
@@ -264,6 +263,18 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
     contact = stop if checked_here else _NO_CONTACT_STOP
     pause = stop is not None and not checked_here and record_every > 0
     free = fpl.NONE if engine.free_plate is None else engine.free_plate.state
+
+    def arguments(steps, done, segment, plans_now, packed):
+        return (m._address, d._address, steps, done, d.time, dt, record_every, pause,
+                RUNAWAY_SPEED, *packed, mj_arrays, *plans_now, plans.active,
+                *_packed_fields(segment), segment.used, flags, clock, all_stages, lean_stages,
+                done + steps == n, free, contact.rows, contact.ends, contact.force_N)
+
+    def compile_loop(packed):  # while a second process compiles kernels (a first run)
+        probe = arguments(1, 0, idle, (plans.plate, plans.rig), packed)  # the types only
+        run_steps.compile(tuple(numba.typeof(a) for a in probe))
+
+    kernel = forces.packed(d, meanwhile=compile_loop)
     done = 0
     try:
         while done < n:
@@ -272,13 +283,10 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
                 steps = min(steps, (-done) % record_every + 1)
             rows = _records_in(done, steps, record_every)
             segment = engine.snapshots.room(layout, rows) if rows else idle
-            plate_plan, rig_plan = plans.window(done, steps, n, d.time, dt)
+            plans_now = plans.window(done, steps, n, d.time, dt)
             first_row = segment.used
             taken, status, segment.used, time = run_steps(
-                m._address, d._address, steps, done, d.time, dt, record_every, pause,
-                RUNAWAY_SPEED, kernel_block, kernel_types, kernel_entries, mj_arrays, plate_plan, rig_plan, plans.active,
-                *_packed_fields(segment), segment.used, flags, clock, all_stages, lean_stages,
-                done + steps == n, free, contact.rows, contact.ends, contact.force_N)
+                *arguments(steps, done, segment, plans_now, kernel))
             done += taken
             engine.steps += taken
             engine.raise_if_reset(time)

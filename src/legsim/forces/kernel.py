@@ -117,16 +117,25 @@ class ForceSystem:
                                       tables)
         self._data = data
 
-    def packed(self, data) -> tuple[int, object, tuple[int, ...]]:
+    def packed(self, data, meanwhile=None) -> tuple[int, object, tuple[int, ...]]:
         """The compiled loop's view of ``arguments(data)``: the address of the packed block,
         its tuple type, and the family kernels' addresses (``block``, ``arguments`` and
         ``entries`` of ``evaluate_step``; :mod:`legsim.forces.compiled_call`). Packed again
-        only when an argument is another array than last time; the block is held here."""
+        only when an argument is another array than last time; the block is held here.
+        ``meanwhile(packed)``: what to compile while a second process compiles kernels on a
+        first run, given the three with placeholder entries of the same type
+        (:meth:`~legsim.forces.registry.Kernel.entry_points`)."""
         args = self.arguments(data)
         if self._packed is None or any(a is not b for a, b in zip(args, self._packed[0])):
             block, tuple_type = pack(args)
-            self._packed = (args, block, (block.ctypes.data, tuple_type,
-                                          self.kernel.entry_points(tuple_type)))
+            address = block.ctypes.data
+
+            def waiting(entries):
+                if meanwhile is not None:
+                    meanwhile((address, tuple_type, entries))
+
+            entries = self.kernel.entry_points(tuple_type, waiting)
+            self._packed = (args, block, (address, tuple_type, entries))
         return self._packed[2]
 
     def evaluate(self, data, dt: float, with_energy: bool = True) -> int:

@@ -97,6 +97,7 @@ from pathlib import Path
 
 import numba
 
+from legsim.forces.compile_ahead import cached, compile_elsewhere
 from legsim.forces.compile_options import KERNEL
 from legsim.forces.compiled_call import SCALAR_TYPES, SCALARS, argument_at, block_call, entry_point
 
@@ -430,18 +431,35 @@ class Kernel:
             for n in extra_fields(self.families)}
         self.fields = tuple(self.field_sources)
 
-    def entry_points(self, arguments) -> tuple[int, ...]:
+    def entry_points(self, arguments, meanwhile=None) -> tuple[int, ...]:
         """The address of each family's kernel compiled for the argument tuple's numba type
         (``arguments``, a reference to it, as ``pack`` returns it), the ``entries`` of
         ``evaluate_step``: compiled, or loaded from numba's cache, the first time in a
-        process."""
+        process. When the cache lacks two or more, every other one is compiled in a second
+        process (:mod:`legsim.forces.compile_ahead`); ``meanwhile(entries)`` (what the caller
+        compiles next, given placeholder entries of the same type) runs before waiting for
+        it."""
         tuple_type = arguments.instance_type
         if tuple_type not in self._entries:
             scalar = dict(zip(SCALARS, SCALAR_TYPES))
-            self._entries[tuple_type] = tuple(
-                entry_point(family.kernel, tuple(scalar[p] if isinstance(p, str)
-                                                 else tuple_type[p] for p in parameters))
-                for family, parameters in zip(self.families, kernel_parameters(self.families)))
+            jobs = [(family.kernel, tuple(scalar[p] if isinstance(p, str) else tuple_type[p]
+                                          for p in parameters))
+                    for family, parameters in zip(self.families, kernel_parameters(self.families))]
+            known = [cached(kernel, signature) for kernel, signature in jobs]
+            # not in the cache (the first run): the later half compiled in a second process
+            # (neighbours share helpers: the contacts' are compiled in one process only)
+            misses = [i for i, hit in enumerate(known) if not hit]
+            handed = misses[len(misses) // 2:] if None not in known and len(misses) > 1 else []
+            child = compile_elsewhere([jobs[i] for i in handed])
+            if child is None:
+                handed = []
+            entries = {i: entry_point(*job) for i, job in enumerate(jobs) if i not in handed}
+            if child is not None:
+                if meanwhile is not None:
+                    meanwhile((0,) * len(jobs))
+                child.wait()  # what it did not compile is compiled here
+            entries.update((i, entry_point(*jobs[i])) for i in handed)
+            self._entries[tuple_type] = tuple(entries[i] for i in range(len(jobs)))
         return self._entries[tuple_type]
 
     def bind(self, data, rootid, laws, tables) -> tuple:
