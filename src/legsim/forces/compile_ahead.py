@@ -62,6 +62,16 @@ def compile_elsewhere(jobs) -> subprocess.Popen | None:
     return child
 
 
+def wait_for(child: subprocess.Popen, timeout_s: float = 600.0) -> None:
+    """Wait for the second process; one that hangs is ended after ``timeout_s`` (what it has
+    not cached is then compiled here)."""
+    try:
+        child.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
+
+
 def main() -> None:
     """The second process: compile each (module, kernel name, signature) read from stdin."""
     for module, name, signature in pickle.loads(sys.stdin.buffer.read()):

@@ -97,7 +97,7 @@ from pathlib import Path
 
 import numba
 
-from legsim.forces.compile_ahead import cached, compile_elsewhere
+from legsim.forces.compile_ahead import cached, compile_elsewhere, wait_for
 from legsim.forces.compile_options import KERNEL
 from legsim.forces.compiled_call import SCALAR_TYPES, SCALARS, argument_at, block_call, entry_point
 
@@ -457,7 +457,7 @@ class Kernel:
             if child is not None:
                 if meanwhile is not None:
                     meanwhile((0,) * len(jobs))
-                child.wait()  # what it did not compile is compiled here
+                wait_for(child)  # what it did not compile is compiled here
             entries.update((i, entry_point(*jobs[i])) for i in handed)
             self._entries[tuple_type] = tuple(entries[i] for i in range(len(jobs)))
         return self._entries[tuple_type]
