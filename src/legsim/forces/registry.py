@@ -81,12 +81,14 @@ family) and its test ``tests/forces/test_registry.py``.
 
 What the registry generates from the tuple of families: :func:`kernel_source` writes the call
 of every family in order (the status code of the first that fails: ``evaluate_forces`` with the
-arrays as arguments, a Python function for the plain loop, and ``evaluate_step`` with the
-argument tuple, for the compiled loop), ``commit_states`` (every family's state copy) and
+arrays as arguments, a Python function for the plain loop, and ``evaluate_step``, for the
+compiled loop: the arrays read from a packed block, each family's kernel called by its address,
+:mod:`legsim.forces.compiled_call`), ``commit_states`` (every family's state copy) and
 ``record_state`` (the recording fields: every family's ``out`` and recorded arrays);
 :class:`Kernel` makes them (the compiled loop inlines the last three; the on-disk numba cache
-keeps what is compiled: the names carry a hash of the source), binds the argument tuple and
-names the element of a failed status.
+keeps what is compiled: the names carry a hash of the source), binds the argument tuple, finds
+the kernels' addresses (on a first run compiling half of them in a second process,
+:mod:`legsim.forces.compile_ahead`) and names the element of a failed status.
 """
 
 from __future__ import annotations
