@@ -55,12 +55,12 @@ class CompileNotice:
             return
         self._start = time.monotonic()
         tty = sys.stderr.isatty()
-        print("compiling kernels (first run only, half a minute to a minute)" + ("" if tty else "..."),
+        print("compiling kernels (first run only, 15 s to a minute)" + ("" if tty else "..."),
               end="" if tty else "\n", file=sys.stderr, flush=True)
         if tty:
             def tick():
                 while not self._stop.wait(1.0):
-                    print(f"\rcompiling kernels (first run only, half a minute to a minute): "
+                    print(f"\rcompiling kernels (first run only, 15 s to a minute): "
                           f"{time.monotonic() - self._start:4.0f} s", end="", file=sys.stderr,
                           flush=True)
 
