@@ -7,6 +7,7 @@ the folder, and the edit is seen. Each run is a fresh process, as a user's next 
 """
 
 import os
+import pickle
 import subprocess
 import sys
 import textwrap
@@ -108,3 +109,29 @@ def test_the_stamp_covers_every_source_of_the_compiled_folders(tmp_path):
     compile_cache.sources_digest.cache_clear()
     assert compile_cache.sources_digest((a, b)) != first
     assert [f.name for f in compile_cache.COMPILED_FOLDERS] == ["forces", "engine"]
+
+
+def _index(folder: Path, stamp: bytes) -> None:
+    """An index of the step loop as numba writes it: its version, then (stamp, overloads)."""
+    import numba
+
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / "loop.run_steps-79.py311.nbi", "wb") as f:
+        pickle.dump(numba.__version__, f)
+        f.write(pickle.dumps((stamp, {})))
+
+
+def test_the_compile_notice_looks_where_numba_caches(tmp_path, monkeypatch):
+    """With NUMBA_CACHE_DIR set, the kernels count as compiled when that folder holds the step
+    loop's index with today's stamp, and not when its stamp is of other sources."""
+    import numba
+
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))
+    loop_file = Path(compile_cache.__file__).parents[1] / "engine" / "loop.py"
+    folder = compile_cache.cache_folder(loop_file)
+    assert folder is not None and tmp_path in folder.parents
+    assert not compile_cache.kernels_compiled()
+    _index(folder, b"other sources")
+    assert not compile_cache.kernels_compiled()
+    _index(folder, compile_cache.sources_digest(compile_cache.COMPILED_FOLDERS))
+    assert compile_cache.kernels_compiled()

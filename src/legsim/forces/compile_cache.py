@@ -84,11 +84,24 @@ def install(locator: type = SourcesLocator) -> None:
         classes.insert(0, locator)
 
 
+def cache_folder(source: Path) -> Path | None:
+    """The folder where numba caches the njit functions of the file ``source``: the one of
+    ``NUMBA_CACHE_DIR`` when it is set, else ``__pycache__`` beside the file, else numba's
+    user-wide folder (None when numba could cache nothing from there)."""
+
+    def probe():  # numba's locators read a function's first line only
+        pass
+
+    locator = SourcesLocator.from_function(probe, str(source))
+    return None if locator is None else Path(locator.get_cache_path())
+
+
 def kernels_compiled() -> bool:
     """Whether the step loop's compiled kernel is in the on-disk cache and current (False on
     the first run after an install or a source change: that run compiles every kernel first)."""
     stamp = sources_digest(COMPILED_FOLDERS)
-    for index in (_HERE.parent / "engine" / "__pycache__").glob("loop.run_steps-*.nbi"):
+    folder = cache_folder(_HERE.parent / "engine" / "loop.py")
+    for index in (folder.glob("loop.run_steps-*.nbi") if folder is not None else ()):
         try:
             with open(index, "rb") as f:
                 pickle.load(f)  # numba's version
