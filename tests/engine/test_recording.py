@@ -65,3 +65,25 @@ def test_an_empty_recording_says_so():
     assert not recording and len(recording) == 0
     with pytest.raises(ValueError, match="no samples"):
         recording.stacked("time")
+
+
+def test_a_copy_shares_finished_segments_read_only_and_grows_on_its_own(skeleton):
+    """A copied engine (a kept positioning's copy for one run) shares the rows nothing writes
+    again and steps on as the original would, bit for bit; the original is left as it was."""
+    engine = Engine(build(skeleton, gravity=(0.0, 0.0, -9.81)))
+    engine.set_coordinate("knee", "rotation", 1.0)
+    engine.advance(500 * engine.dt, record_every=1)
+    engine.advance(1000 * engine.dt, record_every=1)  # no room left in the first segment
+    assert len(engine.snapshots.segments) == 2
+    before = engine.stacked("qpos").copy()
+    twin = copy.deepcopy(engine)
+    first = engine.snapshots.segments[0]
+    assert twin.snapshots.segments[0] is first and twin.built.model is engine.built.model
+    assert twin.snapshots.segments[-1] is not engine.snapshots.segments[-1]
+    with pytest.raises(ValueError, match="read-only"):
+        first.arrays["qpos"][0] += 1.0
+    twin.advance(300 * twin.dt, record_every=1)
+    np.testing.assert_array_equal(engine.stacked("qpos"), before)
+    engine.advance(300 * engine.dt, record_every=1)  # the original goes on as the twin did
+    for field in ("qpos", "qvel", "belt", "sensor", "time"):
+        np.testing.assert_array_equal(twin.stacked(field), engine.stacked(field))

@@ -15,7 +15,8 @@ the step and what the step computed from it (field names and shapes per row)::
 
 Rows live in segments of ``SEGMENT_ROWS`` (or more); ``stacked`` joins one field over all rows,
 and the recording still reads as a list of snapshot dicts (``len``, indexing, iteration).
-A deep copy of an engine copies a few arrays, not thousands of small dicts.
+A deep copy of an engine shares the finished segments and copies the last one's arrays, not
+thousands of small dicts.
 
 A long record streams to disk: once ``SPILL_ROWS`` finished rows are in memory they are written
 to a temporary folder (one ``.npy`` file per field) and read back memory-mapped, so the
@@ -26,6 +27,7 @@ duration and output rate; ``stacked(key, index)`` reads one column at a time. A 
 
 from __future__ import annotations
 
+import copy
 import shutil
 import tempfile
 import weakref
@@ -133,6 +135,20 @@ class Recording:
         if sum(s.used for s in held) >= SPILL_ROWS:
             self.segments = [s for s in self.segments if isinstance(s, Spilled)]
             self.segments.append(Spilled(held))
+
+    def __deepcopy__(self, memo) -> Recording:
+        """A recording that grows on its own: it shares the finished segments, which nothing
+        writes again (only the last segment takes rows), made read-only so that a write fails
+        loudly, and copies the last one."""
+        new = Recording()
+        memo[id(self)] = new
+        *finished, last = self.segments or [None]
+        for segment in finished:
+            if isinstance(segment, Segment):
+                for values in segment.arrays.values():
+                    values.flags.writeable = False
+        new.segments = [*finished, *([] if last is None else [copy.deepcopy(last, memo)])]
+        return new
 
     def __len__(self) -> int:
         return sum(s.used for s in self.segments)

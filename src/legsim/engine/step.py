@@ -19,6 +19,7 @@ give the same numbers (tests/engine/test_fast_path.py).
 
 from __future__ import annotations
 
+import copy
 import math
 import time as wallclock
 import warnings
@@ -91,6 +92,17 @@ class Engine:
         self.progress = None  # optional f(time_s) -> None, called at every snapshot
         # False: the plain loop (the reference; also for a ForceSystem of other families)
         self.compiled = advance_compiled is not None and self.forces.kernel is STANDARD
+
+    def __deepcopy__(self, memo):
+        """An engine that goes on independently from the same state (a kept positioning's
+        copy for one run). The model file's objects are frozen, so the copy shares them instead
+        of copying 4,500 pydantic objects; everything stepping changes is copied."""
+        memo[id(self.built.model)] = self.built.model
+        new = self.__class__.__new__(self.__class__)
+        memo[id(self)] = new
+        for key, value in self.__dict__.items():
+            setattr(new, key, copy.deepcopy(value, memo))
+        return new
 
     # -- state ------------------------------------------------------------------------------
     def set_coordinate(self, joint: str, dof: str, value: float, rate: float = 0.0):

@@ -53,7 +53,7 @@ from legsim.engine.shapes import add_contact_geoms
 from legsim.engine.step import Engine, SimulationError
 from legsim.forces import belt as blt
 from legsim.forces import contact_plane as cpl
-from legsim.model.loader import model_from_dict
+from legsim.model.loader import model_from_dict, set_dotted
 from legsim.model.schema import Model
 from legsim.scenario.energy import add_impactor_channels, energy_balance
 from legsim.scenario.schema import Scenario, ScenarioError
@@ -102,8 +102,8 @@ def apply_overrides(model: Model, scenario: Scenario) -> Model:
     for base, cached_key, judged in _OVERRIDDEN:
         if base is model and cached_key == key:
             return judged
-    data = model.model_dump(mode="json", exclude_none=True)
-    judged = model_from_dict(data, label=f"{scenario.name} model_overrides", overrides=overrides)
+    data = _overridden_data(_dumped(model), overrides)
+    judged = model_from_dict(data, label=f"{scenario.name} model_overrides")
     _OVERRIDDEN.insert(0, (model, key, judged))
     del _OVERRIDDEN[4:]  # the models of the last few runs
     return judged
@@ -111,6 +111,42 @@ def apply_overrides(model: Model, scenario: Scenario) -> Model:
 
 #: (model, overrides, the model with them) of the last few calls of :func:`apply_overrides`
 _OVERRIDDEN: list[tuple[Model, tuple[str, str], Model]] = []
+#: (model, its content as nested dicts) of the last few base models
+_DUMPED: list[tuple[Model, dict]] = []
+
+
+def _dumped(model: Model) -> dict:
+    """A model's content as nested dicts, dumped once per model (it is frozen); never changed:
+    :func:`_overridden_data` copies what it changes."""
+    for base, data in _DUMPED:
+        if base is model:
+            return data
+    data = model.model_dump(mode="json", exclude_none=True)
+    _DUMPED.insert(0, (model, data))
+    del _DUMPED[2:]
+    return data
+
+
+def _overridden_data(data: dict, overrides: dict) -> dict:
+    """``data`` with ``overrides`` ({dotted path: value}) set as the loader sets them
+    (:func:`legsim.model.loader.set_dotted`, its messages for a path the model lacks), copying
+    only the tables on the paths, so ``data`` stays as it was (a whole copy of the model's
+    tables cost more than validating them)."""
+    data = dict(data)
+    copied = {id(data)}
+    for path in overrides:
+        node = data
+        for key in path.split(".")[:-1]:
+            child = node.get(key) if isinstance(node, dict) else None
+            if not isinstance(child, dict):
+                break  # set_dotted names the missing key
+            if id(child) not in copied:
+                child = node[key] = dict(child)
+                copied.add(id(child))
+            node = child
+    for path, value in overrides.items():
+        set_dotted(data, path, value)
+    return data
 
 
 def _rig_loads(built):
