@@ -3,11 +3,16 @@ reused only where the values that differ were never used (bit for bit the fresh 
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
+from legsim.engine.build import build
+from legsim.forces import belt as blt
+from legsim.forces import contact as cnt
+from legsim.forces.kernel import ForceSystem
 from legsim.model.loader import ModelError, model_from_dict
-from legsim.scenario import builtin
-from legsim.scenario.run import apply_overrides
+from legsim.scenario import builtin, reuse
+from legsim.scenario.run import Prepared, apply_overrides, prepare, simulate
 from legsim.scenario.schema import scenario_from_dict
 
 
@@ -52,3 +57,119 @@ def test_a_bad_override_is_refused_with_the_loaders_message(model, overrides):
     with pytest.raises(ModelError) as run:
         apply_overrides(model, _with_overrides("low-force-dorsiflexed", overrides))
     assert str(run.value) == str(loader.value)
+
+
+# -- reuse: values a run never used ------------------------------------------------------------
+
+SHORT = 8.0  # [ms] of impact: the positioning is what is reused
+
+
+def _short(overrides: dict):
+    data = builtin.load("low-force-dorsiflexed").model_dump()
+    data.update(duration_ms=SHORT, model_overrides=overrides)
+    return scenario_from_dict(data, label="scenario")
+
+
+def _content(judged) -> dict:
+    return judged.model_dump(mode="json", exclude_none=True)
+
+
+@pytest.fixture(scope="module")
+def positioned(model):
+    """The built-in leg positioned for a short low-force-dorsiflexed run, and what it reached."""
+    scenario = _short({})
+    prepared = prepare(model, scenario)
+    return scenario, prepared, reuse.reach(prepared.engine)
+
+
+def _settings(model, positioned, overrides):
+    scenario, _, reached = positioned
+    old = apply_overrides(model, scenario)
+    new = apply_overrides(model, _short(overrides))
+    return reuse.unused_differences(reached, old, new, _content(old), _content(new))
+
+
+def _same_channels(a, b) -> None:
+    assert a.names() == b.names()
+    np.testing.assert_array_equal(a.time_s, b.time_s)
+    for name in a.names():
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert [(e.time_s, e.what, e.element, e.value) for e in a.events] == \
+        [(e.time_s, e.what, e.element, e.value) for e in b.events]
+    for key in ("complete", "reliable", "unreliable", "energy_error", "steps"):
+        assert a.solver.get(key) == b.solver.get(key), key
+
+
+def _seeded_unused(rng, model, reached) -> dict:
+    """Values the positioning never used, drawn over what the schema accepts: failure forces
+    at or above those it ran with, bottoming past every pad's deepest penetration, damping of
+    the contacts that never touched."""
+    rows = reached.rows
+    overrides = {}
+    for name in model.ligaments:
+        if rng.random() < 0.5:
+            floor = reached.failure[rows[("belts", f"ligament_{name}")]]
+            overrides[f"ligaments.{name}.failure_force"] = float(floor * rng.uniform(1.0, 3.0))
+    overrides["achilles.failure_force"] = float(model.achilles.failure_force.si
+                                                * rng.uniform(1.0, 2.0))
+    for section in ("plane_contacts", "ellipsoid_contacts"):
+        table = reuse.CONTACT_TABLES[section]
+        for name, contact in getattr(model, section).items():
+            peak = reached.peak[table][rows[(table, name)]]
+            key = f"{section}.{name}.characteristic"
+            if contact.characteristic.bottoming is not None:
+                overrides[f"{key}.bottoming.tissue_thickness"] = float(
+                    1e3 * peak + rng.uniform(0.01, 10.0))  # [mm], the file's unit
+                overrides[f"{key}.bottoming.bone_stiffness"] = float(rng.uniform(1.0, 60.0))
+            if peak == 0.0 and contact.characteristic.damping is not None:
+                overrides[f"{key}.damping"] = float(rng.uniform(0.0, 400.0))
+    return overrides
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_positioning_retargeted_to_unused_values_gives_the_fresh_run_bit_for_bit(
+        model, positioned, seed):
+    _, prepared, reached = positioned
+    rng = np.random.default_rng(seed)
+    overrides = _seeded_unused(rng, model, reached)
+    settings = _settings(model, positioned, overrides)
+    assert settings, "seeded values the positioning never used must be reusable"
+    varied = _short(overrides)
+    judged = apply_overrides(model, varied)
+    engine = reuse.retarget(prepared.engine, settings, judged)
+    retargeted = Prepared(model, varied, engine, prepared.events)
+    fresh = simulate(model, varied)
+    _same_channels(simulate(model, varied, prepared=retargeted), fresh)
+    tables = ForceSystem(build(judged))  # the values the new model's tables hold
+    for attribute, columns in (("belts", (blt.FAILURE, blt.GROUP_FAILURE)),
+                               *((a, (cnt.TISSUE_THICKNESS, cnt.BONE_STIFFNESS, cnt.DAMPING))
+                                 for a in reuse.CONTACT_TABLES.values())):
+        for column in columns:
+            np.testing.assert_array_equal(getattr(engine.forces, attribute).f_par[:, column],
+                                          getattr(tables, attribute).f_par[:, column])
+    np.testing.assert_array_equal(prepared.engine.forces.belts.f_par[:, blt.FAILURE],
+                                  reached.failure)  # the kept positioning left as it was
+
+
+def test_values_the_positioning_did_use_are_positioned_again(model, positioned):
+    """A failure force below what a belt carried, a tissue thickness below a pad's deepest
+    penetration, the damping of a contact that touched, any other value: not reusable; and
+    each does change the run (the check is not vacuous)."""
+    _, prepared, reached = positioned
+    rows = reached.rows
+    tension = prepared.engine.stacked("belt")[:, rows[("belts", "ligament_pitfl")],
+                                              blt.OUT_TENSION]
+    peak_mt1 = reached.peak["plane_contacts"][rows[("plane_contacts", "mt1")]]
+    lower = float(reached.failure[rows[("belts", "ligament_ptfl")]] * 0.9)
+    assert _settings(model, positioned, {"ligaments.ptfl.failure_force": lower}) is None
+    assert _settings(model, positioned, {"muscles.soleus.law.A": 50.0}) is None
+    assert _settings(model, positioned,
+                     {"plane_contacts.heel.characteristic.damping": 200.0}) is None
+    engaging = {"ligaments.pitfl.failure_force": float(0.5 * tension.max()),
+                "plane_contacts.mt1.characteristic.bottoming.tissue_thickness":
+                    float(0.5e3 * peak_mt1)}
+    for key, value in engaging.items():
+        assert _settings(model, positioned, {key: value}) is None, key
+        varied = prepare(model, _short({key: value}))
+        assert not np.array_equal(varied.engine.stacked("qpos"),
+                                  prepared.engine.stacked("qpos")), key

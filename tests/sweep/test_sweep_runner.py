@@ -113,8 +113,8 @@ def test_rerun_recomputes_only_the_deleted_rows(reference, tmp_path, monkeypatch
         writer.writeheader()
         writer.writerows(expected[i] for i in kept)
     calls = []
-    simulate = worker.simulate
-    monkeypatch.setattr(worker, "simulate",
+    simulate = worker.simulate_on
+    monkeypatch.setattr(worker, "simulate_on",
                         lambda *a, **k: calls.append(1) or simulate(*a, **k))
     report = run_sweep(sweep, out, workers=0, progress=False)
     assert (len(calls), report.executed, report.skipped) == (10, 10, 10)

@@ -37,6 +37,7 @@ has one output rate throughout.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 import re
@@ -373,7 +374,8 @@ class Prepared:
     def __init__(self, model, scenario, engine, events):
         self.model, self.scenario, self.engine, self.events = model, scenario, engine, events
 
-    def key(self, scenario: Scenario) -> dict:
+    @staticmethod
+    def key(scenario: Scenario) -> dict:
         """What the positioning depends on: the scenario without pulse, duration and name."""
         data = scenario.model_dump(exclude={"name", "duration_ms"})
         if data.get("footplate"):
@@ -494,6 +496,13 @@ def simulate(model: Model, scenario: Scenario, prepared: Prepared | None = None,
         When the scenario cannot be carried out on this model (e.g. the plate never reaches
         the foot).
     """
+    return simulate_on(model, scenario, prepared, progress, stop)[0]
+
+
+def simulate_on(model: Model, scenario: Scenario, prepared: Prepared | None = None,
+                progress=None, stop=None) -> tuple[Result, Engine]:
+    """:func:`simulate`, and the engine the run went on in: its state at the run's end says
+    what the run reached (:func:`legsim.scenario.reuse.reach`)."""
     if prepared is None:  # positioned for this run alone: its engine goes on as it is
         prepared = prepare(model, scenario, progress)
         engine = prepared.engine
@@ -526,7 +535,7 @@ def simulate(model: Model, scenario: Scenario, prepared: Prepared | None = None,
         result = until(result, stopped_at)
         result.solver["stopped_at_s"] = stopped_at
         _trust(result, judged)
-    return result
+    return result, engine
 
 
 def start_impactor(engine: Engine, scenario: Scenario) -> FreePlate:
@@ -603,6 +612,15 @@ def _partial_result(engine: Engine, scenario: Scenario, events, judged, exc) -> 
     result.solver["reliable"] = False
     result.solver.setdefault("unreliable", []).append(f"the run went unstable: {exc}")
     return result
+
+
+def trusted_on(result: Result, judged: Model) -> Result:
+    """The channels and events of ``result`` (shared, not copied) with the trust signals of a
+    run on model ``judged``: an earlier run reused for a model that differs from its own only
+    in values it never used (:mod:`legsim.scenario.reuse`)."""
+    again = dataclasses.replace(result, events=list(result.events), solver=dict(result.solver))
+    _trust(again, judged)
+    return again
 
 
 def _trust(result: Result, judged: Model) -> None:

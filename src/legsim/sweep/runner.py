@@ -2,7 +2,9 @@
 
 Each point runs in a worker (:func:`legsim.sweep.worker.run_point`), which returns one flat
 row; the parent appends rows to ``DIR/results.csv`` (:mod:`legsim.sweep.table`) as they
-complete, so memory stays flat with the number of runs.
+complete, so memory stays flat with the number of runs. On the local pool a worker takes up to
+``CHAIN`` consecutive points at once (:func:`chain_length`), so that a study's neighbouring
+points can reuse each other's runs there.
 
 Failure handling:
 
@@ -21,7 +23,7 @@ Failure handling:
   legsim's) and locked while the sweep runs, so a second sweep into it is refused;
 * worker processes exit when the sweep's process dies, however it dies (a watchdog on their
   parent); Ctrl-C or SIGTERM stops the workers and raises :class:`SweepInterrupted`, every
-  finished row kept;
+  row the parent has received kept (the chains still in the workers are run again on resume);
 * when every run is done the rows are put in design order.
 """
 
@@ -46,7 +48,7 @@ from legsim.io.folder import OutputError, check_output_folder, claimed
 from legsim.sweep.design import Plan, SweepError, load_sweep
 from legsim.sweep.progress import Progress
 from legsim.sweep.table import ResultsTable, write_parquet
-from legsim.sweep.worker import Job, error_row, one_line, run_point, warm
+from legsim.sweep.worker import Job, error_row, one_line, run_point, run_points, warm
 
 #: isolated deaths after which a run is recorded as "worker died" (it has then run 1 + RETRIES
 #: times: once in the pool that broke, RETRIES times alone)
@@ -54,6 +56,10 @@ RETRIES = 2
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 #: the most runs one sweep may hold (its table and the set of finished ids stay in memory)
 MAX_RUNS = 1_000_000
+#: the most consecutive points sent to one worker at once: a study's neighbouring points reuse
+#: each other's runs there (:mod:`legsim.sweep.worker`; a Morris trajectory changes one value
+#: at a time); an interrupted sweep loses the rows of the chains in flight
+CHAIN = 8
 
 
 class SweepInterrupted(Exception):
@@ -172,11 +178,26 @@ def _stop(pool: ProcessPoolExecutor) -> None:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_pool(jobs, workers: Workers, emit) -> None:
+def chain_length(left: int, workers: int) -> int:
+    """Consecutive points one worker takes at once when ``left`` are still to be sent: up to
+    ``CHAIN``, fewer near the end so that the workers finish together."""
+    return max(1, min(CHAIN, left // (2 * workers)))
+
+
+def _emit_chain(chain: list[Job], future, emit) -> None:
+    if future.exception():
+        for job in chain:
+            emit(error_row(job, one_line(future.exception())))
+    else:
+        for row in future.result():
+            emit(row)
+
+
+def _run_pool(jobs, workers: Workers, emit, left: int) -> None:
     limit = 2 * workers.count  # enough queued to keep workers busy, few enough to lose little
     suspects: deque[Job] = deque()
     deaths: Counter[str] = Counter()
-    inflight: dict = {}
+    inflight: dict = {}  # future -> the chain of jobs it runs
     isolated = False
     pool = workers.executor
     finished = False
@@ -184,28 +205,31 @@ def _run_pool(jobs, workers: Workers, emit) -> None:
         while True:
             if suspects and not inflight:
                 job = suspects.popleft()
-                inflight[pool.submit(run_point, job)] = job
+                inflight[pool.submit(run_points, [job])] = [job]
                 isolated = True
             elif not suspects:
                 isolated = False
-                for job in islice(jobs, limit - len(inflight)):
-                    inflight[pool.submit(run_point, job)] = job
+                while len(inflight) < limit:
+                    chain = list(islice(jobs, chain_length(left, workers.count)))
+                    if not chain:
+                        break
+                    left -= len(chain)
+                    inflight[pool.submit(run_points, chain)] = chain
             if not inflight:
                 finished = True
                 return
             done, _ = wait(inflight, return_when=FIRST_COMPLETED)
             if not any(isinstance(f.exception(), BrokenProcessPool) for f in done):
                 for f in done:
-                    job = inflight.pop(f)
-                    emit(error_row(job, one_line(f.exception())) if f.exception() else f.result())
+                    _emit_chain(inflight.pop(f), f, emit)
                 continue
             wait(inflight)  # a broken pool fails all its futures; collect what finished
             lost = []
-            for f, job in inflight.items():
+            for f, chain in inflight.items():
                 if isinstance(f.exception(), BrokenProcessPool):
-                    lost.append(job)
+                    lost.extend(chain)  # each run alone from now on, to find the one that kills
                 else:
-                    emit(error_row(job, one_line(f.exception())) if f.exception() else f.result())
+                    _emit_chain(chain, f, emit)
             inflight.clear()
             pool = workers.restart()
             if isolated:  # it ran alone: it is the one that kills its worker
@@ -327,7 +351,7 @@ def _run_locked(plan, out_dir, pool, client, progress, model_text, model_label, 
             for job in fresh():
                 emit(run_point(job))
         else:
-            _run_pool(fresh(), pool, emit)
+            _run_pool(fresh(), pool, emit, todo)
         order = {}
         for point in plan:
             order.setdefault(point.run_id, len(order))

@@ -1,11 +1,17 @@
 """What runs in a worker: one point of a sweep in, one flat row of the results table out.
 
-A worker process keeps two caches, so a sweep pays for each only once per worker:
+A worker process keeps caches, so a sweep pays for each only once per worker:
 
 * the model, parsed and validated (one per model content);
 * the last few positioned legs (:func:`legsim.scenario.run.prepare`): points that differ only
   in pulse, duration and name start from the same positioning, which is most of a built-in
-  run's cost (0.7 s simulated before t = 0). The result is bit for bit that of a full run.
+  run's cost (0.7 s simulated before t = 0). The result is bit for bit that of a full run;
+* reuse where a point's model differs from a kept one's only in values its run never used
+  (:mod:`legsim.scenario.reuse`: a failure force no belt reached, a bottoming no pad reached, a
+  contact's damping where it never touched): the kept positioning, retargeted to the new
+  values, or, when the whole earlier run never used them, that run's channels, judged again
+  on the new model. Bit for bit what a fresh run gives. A study's consecutive points (a Morris
+  trajectory changes one value at a time) come to one worker together (:func:`run_points`).
 
 A point that fails (a value the schema rejects, an unstable run) is returned as an error row,
 never raised, so the sweep goes on.
@@ -23,12 +29,16 @@ from pathlib import Path
 
 from legsim.io.results import summary
 from legsim.model.loader import load_model, model_from_dict
-from legsim.scenario.run import prepare, simulate
+from legsim.scenario import reuse
+from legsim.scenario.run import Prepared, apply_overrides, prepare, simulate_on, trusted_on
 from legsim.scenario.schema import scenario_from_dict
 from legsim.sweep.paths import apply_point
 
-#: positioned legs kept per worker (each holds one engine, a few MB)
+#: positioned legs kept per worker (each holds one engine and its record, about 35 MB on the
+#: built-in leg; a retargeted copy shares most of its record)
 POSITIONINGS_KEPT = 4
+#: finished runs kept per worker for reuse (their channels, about 20 MB each)
+RUNS_KEPT = 2
 
 #: TEST ONLY: comma-separated run ids whose worker exits with os._exit(1) after simulating, to
 #: test that a killed worker loses nothing. An id written ``<run_id>:once`` dies only on its
@@ -36,7 +46,8 @@ POSITIONINGS_KEPT = 4
 TEST_KILL_ENV = "LEGSIM_TEST_KILL_RUN_IDS"
 TEST_KILL_ONCE_ENV = "LEGSIM_TEST_KILL_ONCE_DIR"
 
-_positioned: list = []  # most recent first
+_positioned: list[Kept] = []  # most recent first
+_finished: list[Kept] = []  # most recent first
 
 
 @dataclass(frozen=True)
@@ -60,15 +71,80 @@ def _model(text: str | None, label: str = "model"):
     return model_from_dict(tomllib.loads(text), label=label)
 
 
-def _positioning(model, scenario):
-    """A kept positioning this scenario can start from, or a new one (then kept)."""
-    for prepared in _positioned:
-        if prepared.model is model and prepared.key(scenario) == prepared.key(prepared.scenario):
+@dataclass
+class Kept:
+    """A positioning (``what``: a Prepared) or a finished run (a Result) kept for reuse:
+    the base model and scenario it belongs to, ``rest`` what of the scenario must match
+    beside the model overrides, ``judged`` the model with the overrides (and ``data``, its
+    content as nested dicts), ``reached`` what its run reached (:func:`reuse.reach`)."""
+
+    model: object
+    rest: dict
+    key: dict
+    judged: object
+    data: dict
+    what: object
+    reached: reuse.Reach
+
+
+def _judged(model, scenario):
+    judged = apply_overrides(model, scenario)
+    return judged, judged.model_dump(mode="json", exclude_none=True)
+
+
+def _unused(kept: Kept, model, rest: dict, judged, data: dict):
+    """The settings that turn ``kept`` into a run on ``judged`` (None: not provably)."""
+    if kept.model is not model or kept.rest != rest:
+        return None
+    return reuse.unused_differences(kept.reached, kept.judged, judged, kept.data, data)
+
+
+def _keep(kept_list: list, kept: Kept, limit: int) -> None:
+    kept_list.insert(0, kept)
+    del kept_list[limit:]
+
+
+def _positioning(model, scenario, judged=None, data=None):
+    """A kept positioning this scenario can start from (retargeted to values the positioning
+    never used, when that is all that differs), or a new one; kept either way. ``judged`` and
+    ``data``: the scenario's model (:func:`_judged`), when the caller has it."""
+    if judged is None:
+        judged, data = _judged(model, scenario)
+    key = Prepared.key(scenario)
+    for kept in _positioned:
+        if kept.model is model and kept.key == key:
+            return kept.what
+    rest = {k: v for k, v in key.items() if k != "model_overrides"}
+    for kept in _positioned:
+        settings = _unused(kept, model, rest, judged, data)
+        if settings is not None:
+            engine = reuse.retarget(kept.what.engine, settings, judged)
+            prepared = Prepared(model, scenario, engine, kept.what.events)
+            _keep(_positioned, Kept(model, rest, key, judged, data, prepared, kept.reached),
+                  POSITIONINGS_KEPT)
             return prepared
     prepared = prepare(model, scenario)
-    _positioned.insert(0, prepared)
-    del _positioned[POSITIONINGS_KEPT:]
+    _keep(_positioned, Kept(model, rest, key, judged, data, prepared,
+                            reuse.reach(prepared.engine)), POSITIONINGS_KEPT)
     return prepared
+
+
+def _result(model, scenario):
+    """The run's channels: a kept run's, when the models differ only in values that run never
+    used; else simulated (from a kept or new positioning) and kept."""
+    judged, data = _judged(model, scenario)
+    rest = scenario.model_dump(exclude={"model_overrides"})
+    for kept in _finished:
+        if _unused(kept, model, rest, judged, data) is not None:
+            result = trusted_on(kept.what, judged)
+            _keep(_finished, Kept(model, rest, None, judged, data, result, kept.reached),
+                  RUNS_KEPT)
+            return result
+    result, engine = simulate_on(model, scenario,
+                                 prepared=_positioning(model, scenario, judged, data))
+    _keep(_finished, Kept(model, rest, None, judged, data, result, reuse.reach(engine)),
+          RUNS_KEPT)
+    return result
 
 
 def one_line(exc: BaseException) -> str:
@@ -125,7 +201,7 @@ def run_summary(model, scenario) -> dict:
     """Simulate and evaluate injuries as ``legsim run`` does; the ``summary.json`` content."""
     from legsim.injury import injury_summary, judge
 
-    result = simulate(model, scenario, prepared=_positioning(model, scenario))
+    result = _result(model, scenario)
     report = injury_summary(*judge(model, result, scenario))  # thresholds may be swept too
     return summary(result, report)
 
@@ -148,12 +224,19 @@ def warm() -> None:
         pass
     finally:
         _positioned.clear()
+        _finished.clear()
 
 
 def run_scattered(job: Job, scenario: dict, model: str | None) -> dict:
     """:func:`run_point` for a job sent without its scenario and model, which reach the cluster
     once instead (a Dask task the jobs depend on: :mod:`legsim.sweep.cluster`)."""
     return run_point(dataclasses.replace(job, scenario=scenario, model=model))
+
+
+def run_points(jobs: list[Job]) -> list[dict]:
+    """:func:`run_point` of each job, in order, in this worker: consecutive points of a study
+    (a Morris trajectory) together, so that each can reuse what its predecessor computed."""
+    return [run_point(job) for job in jobs]
 
 
 def run_point(job: Job) -> dict:

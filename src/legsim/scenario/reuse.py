@@ -1,0 +1,156 @@
+"""Runs that need not be computed again: a model that differs from an earlier run's only in values
+that run never used gives that run's numbers bit for bit.
+
+A value counts as never used where the force kernels read it only behind a condition the earlier
+run never met, and the engine's state at the run's end (or at t = 0, for a positioning) proves
+it for every step, not only for the recorded samples:
+
+* a belt's failure force (``ligaments.<name>.failure_force``, ``muscles.<name>.failure_force``;
+  ``achilles.failure_force`` for its tendon group) is read only in ``tension > failure`` at each
+  step. A belt that did not rupture had ``tension <= F`` at every step, so the run is the run of
+  any failure force ``>= F``; not of a lower one (the tension between samples is unknown);
+* a contact's bottoming (``tissue_thickness`` t_b, ``bone_stiffness`` k_b) is read only where
+  ``k_b > 0`` and the penetration exceeds t_b. The contact's committed hysteresis peak (state
+  ``PEAK_X``) is its deepest penetration over every step so far: a contact whose peak did not
+  pass t_b (or had no bone spring) is the same with any bottoming whose t_b is at least the peak;
+* a contact's ``damping`` is read only while it penetrates: one whose peak is 0 never did.
+
+Any other difference, or one of these without its proof, means the run is computed again.
+:func:`reach` reads what a run reached; :func:`unused_differences` says whether two models
+differ only in such values, and :func:`retarget` sets them in a copy of an engine.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from legsim.forces import belt as blt
+from legsim.forces import contact as cnt
+
+#: the model's contact sections and the force tables (``ForceSystem`` attributes) they fill
+CONTACT_TABLES = {"plane_contacts": "plane_contacts", "ellipsoid_contacts": "ellipsoid_contacts"}
+_MISSING = object()
+
+
+@dataclass(frozen=True)
+class Reach:
+    """What a run reached, read from its engine (see the module docstring).
+
+    ``failure`` [N]: per belt row, the failure force the run was computed with (its proof holds
+    for any force at least this); ``group_failure`` [N] that of the tendon group (inf: none);
+    ``ruptured``: belt rows that ruptured (a member's rupture covers its group);
+    ``peak`` [m]: per contact table, each row's deepest penetration; ``bottomed``: rows whose
+    bone spring acted; ``rows``: the row of each ``(table attribute, element name)``.
+    """
+
+    rows: dict
+    failure: np.ndarray
+    group_failure: np.ndarray
+    ruptured: np.ndarray
+    peak: dict
+    bottomed: dict
+
+
+def reach(engine) -> Reach:
+    """What the engine's run has reached so far (its committed state and parameters)."""
+    belts = engine.forces.belts
+    rows = {(attribute, name): row for attribute in ("belts", *CONTACT_TABLES.values())
+            for row, name in enumerate(getattr(engine.forces, attribute).names)}
+    peak, bottomed = {}, {}
+    for table_name in CONTACT_TABLES.values():
+        table = getattr(engine.forces, table_name)
+        peak[table_name] = table.state[:, cnt.PEAK_X].copy()
+        bottomed[table_name] = ((table.f_par[:, cnt.BONE_STIFFNESS] > 0.0)
+                                & (table.state[:, cnt.PEAK_X]
+                                   > table.f_par[:, cnt.TISSUE_THICKNESS]))
+    return Reach(rows=rows, failure=belts.f_par[:, blt.FAILURE].copy(),
+                 group_failure=belts.f_par[:, blt.GROUP_FAILURE].copy(),
+                 ruptured=belts.state[:, blt.RUPTURED] != 0.0, peak=peak, bottomed=bottomed)
+
+
+def differences(old, new, path=()):
+    """The paths (key tuples) at which two nested dicts differ (a whole subtree where one side
+    lacks it or it is not a dict)."""
+    if old == new:
+        return
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in old.keys() | new.keys():
+            yield from differences(old.get(key, _MISSING), new.get(key, _MISSING),
+                                   (*path, key))
+    else:
+        yield path
+
+
+def unused_differences(run: Reach, old, new, old_data: dict, new_data: dict):
+    """The settings ``(table attribute, row, column, value)`` that turn an engine of model
+    ``old`` into one of model ``new`` (both validated, with ``old_data`` and ``new_data`` their
+    content as nested dicts) for a run that reached ``run``, when the two differ only in values
+    that run never used; None otherwise (the run is to be computed again)."""
+    settings = []
+    for path in differences(old_data, new_data):
+        found = _unused(run, path, old, new)
+        if found is None:
+            return None
+        settings.extend(found)
+    return settings
+
+
+def _unused(run: Reach, path: tuple, old, new):
+    section = path[0] if path else None
+    if section in ("ligaments", "muscles") and len(path) >= 3 and path[2] == "failure_force":
+        name = path[1]
+        row = run.rows.get(("belts", f"{section[:-1]}_{name}"))
+        belt = getattr(new, section).get(name)
+        if row is None or belt is None or name not in getattr(old, section):
+            return None
+        force = getattr(belt.failure_force, "si", np.inf)
+        if run.ruptured[row] or not force >= run.failure[row]:
+            return None
+        return [("belts", row, blt.FAILURE, force)]
+    if section == "achilles" and len(path) >= 2 and path[1] == "failure_force":
+        if old.achilles is None or new.achilles is None:
+            return None
+        rows = [run.rows.get(("belts", f"muscle_{m}")) for m in new.achilles.members]
+        if old.achilles.members != new.achilles.members or None in rows:
+            return None
+        force = new.achilles.failure_force.si
+        if any(run.ruptured[r] or not force >= run.group_failure[r] for r in rows):
+            return None
+        return [("belts", r, blt.GROUP_FAILURE, force) for r in rows]
+    if section in CONTACT_TABLES and len(path) >= 4 and path[2] == "characteristic":
+        return _unused_contact(run, CONTACT_TABLES[section], path[1], path[3],
+                               getattr(old, section), getattr(new, section))
+    return None
+
+
+def _unused_contact(run: Reach, table: str, name: str, key: str, old, new):
+    if name not in old or name not in new:
+        return None
+    row = run.rows.get((table, name))
+    if row is None:
+        return None
+    values = cnt.characteristic_row(new[name].characteristic, new[name].force_point)
+    peak = run.peak[table][row]
+    if key == "bottoming":
+        thickness, bone = values[cnt.TISSUE_THICKNESS], values[cnt.BONE_STIFFNESS]
+        if run.bottomed[table][row] or (bone > 0.0 and not peak <= thickness):
+            return None
+        return [(table, row, cnt.TISSUE_THICKNESS, thickness),
+                (table, row, cnt.BONE_STIFFNESS, bone)]
+    if key == "damping" and peak == 0.0:
+        return [(table, row, cnt.DAMPING, values[cnt.DAMPING])]
+    return None
+
+
+def retarget(engine, settings, model):
+    """A copy of ``engine`` with ``settings`` (from :func:`unused_differences`) applied and ``model`` as its
+    built model's (the model whose values it now holds); ``engine`` is left as it was."""
+    twin = copy.deepcopy(engine)
+    for attribute, row, column, value in settings:
+        getattr(twin.forces, attribute).f_par[row, column] = value
+    twin.built = dataclasses.replace(twin.built, model=model)
+    return twin

@@ -1,0 +1,78 @@
+"""A worker reuses a kept run, or a kept positioning, for a point whose model differs only in
+values that run never used; the rows are bit for bit those of fresh runs."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from legsim.scenario import builtin
+from legsim.sweep import worker
+
+PARAMETERS = ("model_overrides.ligaments.pitfl.failure_force",
+              "model_overrides.plane_contacts.mt1.characteristic.bottoming.tissue_thickness",
+              "model_overrides.muscles.soleus.law.A")
+#: (pitfl failure force [N], mt1 tissue thickness [mm], soleus law A) of consecutive points,
+#: and what the worker may do for each given the points before it
+POINTS = [
+    ((700.0, 11.0, 66.21), "fresh"),
+    ((800.0, 11.0, 66.21), "run"),        # a higher failure force than any tension reached
+    ((800.0, 14.0, 66.21), "run"),        # a thicker pad than the deepest compression
+    ((500.0, 14.0, 66.21), "fresh"),      # below the force the kept runs were proven for
+    ((500.0, 14.0, 50.0), "fresh"),       # a law the run used
+    ((500.0, 1.0, 50.0), "fresh"),        # a pad thinner than the compression: bottoms out
+    ((80.0, 14.0, 66.21), "fresh"),       # the ligament ruptures in the impact ...
+    ((90.0, 14.0, 66.21), "positioning"),  # ... not in the positioning: that is reused
+]
+
+
+def _jobs():
+    scenario = builtin.load("low-force-dorsiflexed").model_dump(mode="json")
+    scenario["duration_ms"] = 20.0
+    return [worker.Job(f"r{i}", PARAMETERS, values, scenario, None)
+            for i, (values, _) in enumerate(POINTS)]
+
+
+def _same(a, b) -> bool:
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a)
+                      and math.isnan(b))
+
+
+def test_reused_runs_and_positionings_give_the_fresh_rows(monkeypatch):
+    jobs = _jobs()
+    worker.warm()
+    done = []
+    for name, label in (("trusted_on", "run"), ("simulate_on", "simulated")):
+        original = getattr(worker, name)
+        monkeypatch.setattr(worker, name, lambda *a, _f=original, _l=label, **k:
+                            done.append(_l) or _f(*a, **k))
+    retarget = worker.reuse.retarget
+    monkeypatch.setattr(worker.reuse, "retarget",
+                        lambda *a: done.append("positioning") or retarget(*a))
+    prepare = worker.prepare
+    monkeypatch.setattr(worker, "prepare", lambda *a: done.append("fresh") or prepare(*a))
+    rows = worker.run_points(jobs)
+    steps = []
+    for label in done:  # one entry per point: what it was computed from
+        if label == "simulated":
+            continue
+        steps.append(label)
+    assert steps == [expected for _, expected in POINTS]
+    assert rows[-2]["status"] == "ok" and rows[-2]["first_injury"] != rows[0]["first_injury"]
+
+    worker.warm()  # the same points, each run afresh
+    monkeypatch.setattr(worker.reuse, "unused_differences", lambda *a: None)
+    fresh = worker.run_points(jobs)
+    assert [r["run_id"] for r in rows] == [r["run_id"] for r in fresh]
+    for row, again in zip(rows, fresh, strict=True):
+        assert row.keys() == again.keys()
+        assert all(_same(row[k], again[k]) for k in row), row["run_id"]
+
+
+@pytest.mark.parametrize("left, workers, expected", [(1110, 2, 8), (20, 2, 5), (3, 2, 1),
+                                                      (0, 2, 1), (100, 16, 3)])
+def test_chains_shorten_toward_the_end_of_a_sweep(left, workers, expected):
+    from legsim.sweep.runner import chain_length
+
+    assert chain_length(left, workers) == expected
