@@ -27,7 +27,7 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-from legsim.io.results import summary
+from legsim.io.results import changes, peaks
 from legsim.model.loader import load_model, model_from_dict
 from legsim.scenario import reuse
 from legsim.scenario.run import Prepared, apply_overrides, prepare, simulate_on, trusted_on
@@ -198,12 +198,15 @@ def error_row(job: Job, message: str) -> dict:
 
 
 def run_summary(model, scenario) -> dict:
-    """Simulate and evaluate injuries as ``legsim run`` does; the ``summary.json`` content."""
+    """Simulate and evaluate injuries as ``legsim run`` does; of its ``summary.json`` the parts
+    a row holds (:func:`outputs`): ``peaks``, ``changes``, ``injuries``, ``risk``, ``solver``
+    (the minima, maxima and events a row leaves out are not computed)."""
     from legsim.injury import injury_summary, judge
 
     result = _result(model, scenario)
     report = injury_summary(*judge(model, result, scenario))  # thresholds may be swept too
-    return summary(result, report)
+    return {"peaks": peaks(result), "changes": changes(result), "injuries": report["injuries"],
+            "risk": report["risk"], "solver": dict(result.solver)}
 
 
 #: the warm-up's run: 12 ms of the seated leg, no positioning (steps, filters, injuries);
