@@ -231,6 +231,8 @@ class _Plate:
             return 0.5 * self.accel * tau * tau, self.accel * tau
         if self.pulse is None:
             return np.full_like(t, self.hold_at), np.zeros_like(t)
+        if t.size and t.max() < 0.0:  # before the pulse, which gives +0.0 there
+            return np.full_like(t, 0.0 + self.hold_at), np.zeros_like(t)
         u, v = self.pulse(t)  # zero before t = 0: the plate holds where it stopped
         return u + self.hold_at, v
 
