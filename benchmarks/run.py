@@ -20,8 +20,10 @@ Run:  python benchmarks/run.py [--repeat R] [--steps N] [--sweep-runs K] [--no-s
 6. ``--morris N``: ``legsim sensitivity`` (Morris, N trajectories, ``--morris-only`` patterns)
    on ``low-force-dorsiflexed`` with 2 workers, and from its wall time per run the default
    study's (10 trajectories of every uncertain parameter) estimated: runs x (wall / runs); the
-   per-run cost does not depend on how many parameters vary (every run positions its own leg),
-   and the start-up paid once is counted in every run, so the estimate errs high;
+   start-up paid once is counted in every run, so the estimate errs high. Vary every parameter
+   (no ``--morris-only``) for an estimate: a run that differs from its neighbour only in a
+   value that run never used is reused (``legsim.scenario.reuse``), so the share of such
+   parameters sets the cost a run;
 7. memory: the peak resident memory of a long run (10 s at 10 kHz by default: the seated leg
    swinging free, simulated, judged and written) above the process before it, in a fresh
    process.
