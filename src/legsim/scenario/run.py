@@ -37,6 +37,7 @@ has one output rate throughout.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 import re
@@ -53,7 +54,7 @@ from legsim.engine.shapes import add_contact_geoms
 from legsim.engine.step import Engine, SimulationError
 from legsim.forces import belt as blt
 from legsim.forces import contact_plane as cpl
-from legsim.model.loader import model_from_dict
+from legsim.model.loader import model_from_dict, set_dotted
 from legsim.model.schema import Model
 from legsim.scenario.energy import add_impactor_channels, energy_balance
 from legsim.scenario.schema import Scenario, ScenarioError
@@ -108,8 +109,8 @@ def apply_overrides(model: Model, scenario: Scenario) -> Model:
     for base, cached_key, judged in _OVERRIDDEN:
         if base is model and cached_key == key:
             return judged
-    data = model.model_dump(mode="json", exclude_none=True)
-    judged = model_from_dict(data, label=f"{scenario.name} model_overrides", overrides=overrides)
+    data = _overridden_data(_dumped(model), overrides)
+    judged = model_from_dict(data, label=f"{scenario.name} model_overrides")
     _OVERRIDDEN.insert(0, (model, key, judged))
     del _OVERRIDDEN[4:]  # the models of the last few runs
     return judged
@@ -117,6 +118,42 @@ def apply_overrides(model: Model, scenario: Scenario) -> Model:
 
 #: (model, overrides, the model with them) of the last few calls of :func:`apply_overrides`
 _OVERRIDDEN: list[tuple[Model, tuple[str, str], Model]] = []
+#: (model, its content as nested dicts) of the last few base models
+_DUMPED: list[tuple[Model, dict]] = []
+
+
+def _dumped(model: Model) -> dict:
+    """A model's content as nested dicts, dumped once per model (it is frozen); never changed:
+    :func:`_overridden_data` copies what it changes."""
+    for base, data in _DUMPED:
+        if base is model:
+            return data
+    data = model.model_dump(mode="json", exclude_none=True)
+    _DUMPED.insert(0, (model, data))
+    del _DUMPED[2:]
+    return data
+
+
+def _overridden_data(data: dict, overrides: dict) -> dict:
+    """``data`` with ``overrides`` ({dotted path: value}) set as the loader sets them
+    (:func:`legsim.model.loader.set_dotted`, its messages for a path the model lacks), copying
+    only the tables on the paths, so ``data`` stays as it was (a whole copy of the model's
+    tables cost more than validating them)."""
+    data = dict(data)
+    copied = {id(data)}
+    for path in overrides:
+        node = data
+        for key in path.split(".")[:-1]:
+            child = node.get(key) if isinstance(node, dict) else None
+            if not isinstance(child, dict):
+                break  # set_dotted names the missing key
+            if id(child) not in copied:
+                child = node[key] = dict(child)
+                copied.add(id(child))
+            node = child
+    for path, value in overrides.items():
+        set_dotted(data, path, value)
+    return data
 
 
 def _rig_loads(built):
@@ -200,6 +237,8 @@ class _Plate:
             return 0.5 * self.accel * tau * tau, self.accel * tau
         if self.pulse is None:
             return np.full_like(t, self.hold_at), np.zeros_like(t)
+        if t.size and t.max() < 0.0:  # before the pulse, which gives +0.0 there
+            return np.full_like(t, 0.0 + self.hold_at), np.zeros_like(t)
         u, v = self.pulse(t)  # zero before t = 0: the plate holds where it stopped
         return u + self.hold_at, v
 
@@ -366,7 +405,8 @@ class Prepared:
     def __init__(self, model, scenario, engine, events):
         self.model, self.scenario, self.engine, self.events = model, scenario, engine, events
 
-    def key(self, scenario: Scenario) -> dict:
+    @staticmethod
+    def key(scenario: Scenario) -> dict:
         """What the positioning depends on: the scenario without pulse, duration and name."""
         data = scenario.model_dump(exclude={"name", "duration_ms"})
         if data.get("footplate"):
@@ -487,6 +527,13 @@ def simulate(model: Model, scenario: Scenario, prepared: Prepared | None = None,
         When the scenario cannot be carried out on this model (e.g. the plate never reaches
         the foot).
     """
+    return simulate_on(model, scenario, prepared, progress, stop)[0]
+
+
+def simulate_on(model: Model, scenario: Scenario, prepared: Prepared | None = None,
+                progress=None, stop=None) -> tuple[Result, Engine]:
+    """:func:`simulate`, and the engine the run went on in: its state at the run's end says
+    what the run reached (:func:`legsim.scenario.reuse.reach`)."""
     if prepared is None:  # positioned for this run alone: its engine goes on as it is
         prepared = prepare(model, scenario, progress)
         engine = prepared.engine
@@ -519,7 +566,7 @@ def simulate(model: Model, scenario: Scenario, prepared: Prepared | None = None,
         result = until(result, stopped_at)
         result.solver["stopped_at_s"] = stopped_at
         _trust(result, judged)
-    return result
+    return result, engine
 
 
 def start_impactor(engine: Engine, scenario: Scenario) -> FreePlate:
@@ -596,6 +643,15 @@ def _partial_result(engine: Engine, scenario: Scenario, events, judged, exc) -> 
     result.solver["reliable"] = False
     result.solver.setdefault("unreliable", []).append(f"the run went unstable: {exc}")
     return result
+
+
+def trusted_on(result: Result, judged: Model) -> Result:
+    """The channels and events of ``result`` (shared, not copied) with the trust signals of a
+    run on model ``judged``: an earlier run reused for a model that differs from its own only
+    in values it never used (:mod:`legsim.scenario.reuse`)."""
+    again = dataclasses.replace(result, events=list(result.events), solver=dict(result.solver))
+    _trust(again, judged)
+    return again
 
 
 def _trust(result: Result, judged: Model) -> None:
