@@ -60,6 +60,7 @@ import legsim
 from legsim.engine.step import Engine
 from legsim.model.loader import load_model
 engine = Engine(legsim.build(load_model()))
+engine.relax_maxwell()  # what placing the leg does before a scenario's first step
 engine.advance(engine.dt, 1)
 print(time.perf_counter() - start)
 """
@@ -172,16 +173,26 @@ def cold_start(repeat: int) -> dict:
 def cold_compile(repeat: int) -> dict:
     """Fresh-process time [s] to the first step with an empty numba cache (the first run after
     an install: import, model, build, every kernel compiled): wall, and the user CPU time of the
-    process (steadier than wall on a shared machine)."""
-    first, cpu = [], []
+    process and the second compile process it starts (steadier than wall on a shared machine);
+    and the whole first ``legsim run`` of a 1 ms scenario with an empty cache (figures and
+    report included)."""
+    first, cpu, run = [], [], []
+    legsim_cli = [sys.executable, "-c", "import sys; from legsim.cli import main; sys.exit(main())"]
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as cache:
             env = dict(os.environ, NUMBA_CACHE_DIR=cache)
             before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
             first.append(float(_wall([sys.executable, "-c", FIRST_STEP], env=env)[1].split()[-1]))
             cpu.append(resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - before)
+        with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as folder:
+            scenario = Path(folder) / "cold-start.toml"
+            scenario.write_text(COLD_SCENARIO)
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            run.append(_wall(legsim_cli + ["run", str(scenario), "--out", str(Path(folder) / "out")],
+                             env=env)[0])
     return {"first_step_empty_cache_s": statistics.median(first),
-            "first_step_empty_cache_user_cpu_s": statistics.median(cpu), "repeats": repeat}
+            "first_step_empty_cache_user_cpu_s": statistics.median(cpu),
+            "first_legsim_run_empty_cache_s": statistics.median(run), "repeats": repeat}
 
 
 def long_run_memory(duration_s: float, rate_hz: int) -> dict:
@@ -295,7 +306,8 @@ def report(results: dict) -> str:
     else:
         lines.append(f"first run after an install (empty numba cache): first step "
                      f"{k['first_step_empty_cache_s']:.1f} s wall, "
-                     f"{k['first_step_empty_cache_user_cpu_s']:.1f} s user CPU "
+                     f"{k['first_step_empty_cache_user_cpu_s']:.1f} s user CPU; the first "
+                     f"legsim run (1 ms) {k['first_legsim_run_empty_cache_s']:.1f} s wall "
                      f"(median of {k['repeats']})")
     full = [r["full_s"] for r in results["scenarios"].values() if r["footplate"]]
     swing = [r for name, r in results["scenarios"].items() if not r["footplate"]]

@@ -169,7 +169,13 @@ class Engine:
         return self.data.geom_xpos[g], self.data.geom_xmat[g].reshape(3, 3), self.mj.geom_size[g]
 
     def relax_maxwell(self) -> None:
-        """Start every Maxwell element relaxed at the current pose."""
+        """Start every Maxwell element relaxed at the current pose.
+
+        The compiled loop's kernels are made ready first (an advance of no steps): on the first
+        run after an install that compiles them in two processes at once, where the Python
+        calls of the family kernels below would compile them one after another."""
+        if self.compiled:
+            advance_compiled(self, 0, 0, None)
         self.forces.relax_maxwell(self.data, self.dt)
 
     # -- stepping ---------------------------------------------------------------------------
