@@ -188,8 +188,8 @@ def cold_compile(repeat: int) -> dict:
             scenario = Path(folder) / "cold-start.toml"
             scenario.write_text(COLD_SCENARIO)
             env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-            run.append(_wall(legsim_cli + ["run", str(scenario), "--out", str(Path(folder) / "out")],
-                             env=env)[0])
+            out = str(Path(folder) / "out")
+            run.append(_wall(legsim_cli + ["run", str(scenario), "--out", out], env=env)[0])
     return {"first_step_empty_cache_s": statistics.median(first),
             "first_step_empty_cache_user_cpu_s": statistics.median(cpu),
             "first_legsim_run_empty_cache_s": statistics.median(run), "repeats": repeat}

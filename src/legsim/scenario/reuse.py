@@ -147,8 +147,9 @@ def _unused_contact(run: Reach, table: str, name: str, key: str, old, new):
 
 
 def retarget(engine, settings, model):
-    """A copy of ``engine`` with ``settings`` (from :func:`unused_differences`) applied and ``model`` as its
-    built model's (the model whose values it now holds); ``engine`` is left as it was."""
+    """A copy of ``engine`` with ``settings`` (from :func:`unused_differences`) applied and
+    ``model`` as its built model's (the model whose values it now holds); ``engine`` is left as
+    it was."""
     twin = copy.deepcopy(engine)
     for attribute, row, column, value in settings:
         getattr(twin.forces, attribute).f_par[row, column] = value

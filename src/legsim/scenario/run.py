@@ -393,8 +393,8 @@ def _settle(engine: Engine, scenario: Scenario, ramp_end: float, events: list) -
         return
     events.append(Event(engine.time, f"leg at rest from t = {at_rest:.4f} s (ringing <= "
                         f"{REST_WOBBLE:g}, speeds <= {REST_SPEED:g}): its creep up to the lock "
-                        f"taken in {1e3 * (engine.time - at_rest):.1f} ms of steps, Maxwell dampers "
-                        f"and friction slip up to {fastest:.1f} times faster; held "
+                        f"taken in {1e3 * (engine.time - at_rest):.1f} ms of steps, Maxwell "
+                        f"dampers and friction slip up to {fastest:.1f} times faster; held "
                         f"{1e3 * held:.1f} ms", value=held))
     engine.hold(held, record_every)
 
