@@ -43,6 +43,13 @@ from legsim.forces.compiled_call import pack
 from legsim.forces.laws import LawPool
 from legsim.forces.registry import STATUS_STRIDE, Kernel  # noqa: F401 (status codes)
 
+#: the parameter columns that set how fast the leg creeps (``ForceSystem.hasten_creep``):
+#: (table, columns, True where a faster creep divides them)
+_SLIP = [contact.FRICTION_VELOCITY, contact.INV_MASS, contact.INV_INERTIA, contact.INV_MASS2,
+         contact.INV_INERTIA2]
+CREEP_RATES = (("belts", [blt.MAXWELL_DAMPING], True), ("plane_contacts", _SLIP, False),
+               ("ellipsoid_contacts", _SLIP, False))
+
 #: the force families, in the order the kernel evaluates them
 FAMILIES_IN_ORDER = (restraint.FAMILY, blt.FAMILY, contact_plane.FAMILY, contact_ellipsoid.FAMILY,
                      rig_loads.FAMILY)
@@ -87,6 +94,7 @@ class ForceSystem:
         self.law_x, self.law_y, self.law_n = self.pool.arrays()
         self._rootid = np.ascontiguousarray(built.mj.body_rootid, dtype=np.int64)
         self._args = self._packed = None
+        self._creep_rates = {}  # the model's values of CREEP_RATES, kept by hasten_creep
 
     def __deepcopy__(self, memo):
         # the bound argument list views one MjData's buffers: a copy binds to its own data
@@ -153,32 +161,21 @@ class ForceSystem:
         self.belts.state[:, blt.E_D] = elongation
         self.belts.next_state[:, blt.E_D] = elongation
 
-    def hasten_maxwell(self, factor: float) -> None:
-        """Run every Maxwell damper ``factor`` times faster from now on (its damping divided by
-        ``factor``; 1 restores it): the leg's slow creep under its relaxing ligaments, taken in
-        a shorter time (:func:`legsim.scenario.run` holds a leg at rest this way)."""
-        table = self.belts
-        if not hasattr(table, "maxwell_damping"):
-            table.maxwell_damping = table.f_par[:, blt.MAXWELL_DAMPING].copy()
-        table.f_par[:, blt.MAXWELL_DAMPING] = table.maxwell_damping / factor
-
     def hasten_creep(self, factor: float) -> None:
-        """Run the leg's slow creep ``factor`` times faster from now on (1 restores it): the
-        Maxwell dampers (:meth:`hasten_maxwell`) and the contacts' regularised friction, whose
-        slip velocity v_s + mu F_n dt w (``contact.friction_force``) is multiplied by
-        ``factor`` through v_s and w. At ``factor`` times the speeds both give the forces of
-        the old speeds, so a leg slow enough to be quasi-static takes the same path in
-        1/``factor`` of the time (``scenario.run._settle``)."""
-        self.hasten_maxwell(factor)
-        columns = [contact.FRICTION_VELOCITY, contact.INV_MASS, contact.INV_INERTIA,
-                   contact.INV_MASS2, contact.INV_INERTIA2]
-        for table in (getattr(self, "plane_contacts", None),
-                      getattr(self, "ellipsoid_contacts", None)):
+        """Run the leg's slow creep ``factor`` times faster from now on (1 restores the model's
+        values): the Maxwell dampers (damping divided by ``factor``) and the contacts'
+        regularised friction, whose slip velocity v_s + mu F_n dt w (``contact.friction_force``)
+        is multiplied by ``factor`` through v_s and w. At ``factor`` times the speeds both give
+        the forces of the old speeds, so a leg slow enough to be quasi-static takes the same
+        path in 1/``factor`` of the time (``scenario.run._settle``)."""
+        for name, columns, divide in CREEP_RATES:
+            table = getattr(self, name, None)
             if table is None:
                 continue
-            if not hasattr(table, "slip_terms"):
-                table.slip_terms = table.f_par[:, columns].copy()
-            table.f_par[:, columns] = table.slip_terms * factor
+            if name not in self._creep_rates:
+                self._creep_rates[name] = table.f_par[:, columns].copy()
+            original = self._creep_rates[name]
+            table.f_par[:, columns] = original / factor if divide else original * factor
 
     def commit(self):
         """Accept the trial states of every family."""

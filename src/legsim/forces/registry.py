@@ -118,8 +118,6 @@ SHARED = {
 _HEAD = ("qpos", "qvel", "xpos", "xmat", "xipos", "cvel", "subtree_com", "rootid",
          "law_x", "law_y", "law_n")
 _TAIL = ("qfrc", "xfrc")
-#: the scalars the generated call receives before the argument tuple
-_SCALARS = SCALARS
 #: status codes are (1 + family index) * STATUS_STRIDE + 1 + row
 STATUS_STRIDE = 1_000_000
 
@@ -323,18 +321,18 @@ def kernel_source(families, tag: str) -> str:
                       f"        return {(index + 1) * STATUS_STRIDE} + status"]
         return [*lines, "    return 0"]
 
-    lines = [f"def evaluate_forces_{tag}({', '.join(_SCALARS + tuple(args))}):",
+    lines = [f"def evaluate_forces_{tag}({', '.join(SCALARS + tuple(args))}):",
              "    qfrc[:] = 0.0",
              "    xfrc[:, :] = 0.0",
              *calls(lambda index, family: "kernel_{}({})".format(index, ", ".join(
                  a if a in SHARED else _variable(family.name + a) for a in family.arguments))),
-             "", "", f"def evaluate_step_{tag}({', '.join(_SCALARS)}, block, arguments, entries):",
+             "", "", f"def evaluate_step_{tag}({', '.join(SCALARS)}, block, arguments, entries):",
              f"    qfrc = {at('qfrc')}",
              f"    xfrc = {at('xfrc')}",
              "    qfrc[:] = 0.0",
              "    xfrc[:, :] = 0.0",
              *calls(lambda index, family: f"call_{index}(entries[{index}], block, arguments, "
-                                          f"{', '.join(_SCALARS)})"),
+                                          f"{', '.join(SCALARS)})"),
              "", "", f"def commit_states_{tag}(block, arguments):"]
     for family in families:
         lines.append(f"    accept({at(family.name + '.state')}, "
@@ -360,7 +358,7 @@ def kernel_parameters(families) -> tuple[tuple, ...]:
     """Per family, its kernel's parameters as ``block_call`` takes them: a position in the
     argument tuple, or the name of a scalar."""
     position = {n: i for i, n in enumerate(argument_names(families))}
-    return tuple(tuple(a if a in _SCALARS else position[a if a in SHARED else family.name + a]
+    return tuple(tuple(a if a in SCALARS else position[a if a in SHARED else family.name + a]
                        for a in family.arguments) for family in families)
 
 
