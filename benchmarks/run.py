@@ -15,8 +15,10 @@ Run:  python benchmarks/run.py [--repeat R] [--steps N] [--sweep-runs K] [--no-s
 4. sweep throughput (runs/s) of ``legsim.sweep.run_sweep`` with 1 and 2 local workers, on a
    grid of footplate rolls (every run positions its own leg: full runs);
 5. study costs: a 16-run roll sweep against a 16-run pulse sweep (one positioning per worker)
-   on 2 workers, each starting its workers, then both on a pool already warm, and that pool's
-   start-up;
+   on 2 workers, each starting its own workers: in this process, once its first pool has
+   started (workers are forks of a warm fork server: ``legsim.sweep.warm_server``), and as
+   ``legsim sweep`` commands (a new process each, paying its whole start-up); and the start-up
+   of a process's first pool, in a fresh process;
 6. ``--morris N``: ``legsim sensitivity`` (Morris, N trajectories, ``--morris-only`` patterns)
    on ``low-force-dorsiflexed`` with 2 workers, and from its wall time per run the default
    study's (10 trajectories of every uncertain parameter) estimated: runs x (wall / runs); the
@@ -226,46 +228,57 @@ def sweep_throughput(runs: int, workers=(1, 2)) -> dict:
     return out
 
 
+#: the start-up of a process's first local pool: its fork server warms (spawned workers, on a
+#: tree before the fork server: each worker warms itself)
+FIRST_POOL = """
+import os, time
+from concurrent.futures import wait
+if __name__ == "__main__":
+    from legsim.sweep.runner import Workers
+    start = time.perf_counter()
+    with Workers({workers}) as pool:
+        wait([pool.executor.submit(os.getpid) for _ in range({workers})])
+        print(time.perf_counter() - start)
+"""
+
+
 def study_costs(runs: int = 16, workers: int = 2) -> dict:
     """Wall times [s] of a ``runs``-point roll sweep (every run positions) and pulse sweep
-    (positioned once per worker) on ``workers`` workers: each starting its own workers (as
-    ``legsim sweep`` does), and both on one pool started before them; the pool's start-up
-    (spawn, imports, model, kernels: until every worker is warm)."""
+    (positioned once per worker) on ``workers`` workers: each starting its own workers, in
+    this process once its first pool has started (a script or notebook running several studies),
+    and as ``legsim sweep`` commands, each a new process that pays its whole start-up; and the
+    start-up of a process's first pool (in a fresh process: until every worker is warm)."""
     from concurrent.futures import wait
 
-    from legsim.sweep.runner import run_sweep
-    try:
-        from legsim.sweep.runner import Workers
-    except ImportError:  # a tree before the shared pool: each sweep starts its own workers
-        Workers = None
+    from legsim.sweep.runner import Workers, run_sweep
 
     rolls = [round(-3.0 + 6.0 * i / max(runs - 1, 1), 3) for i in range(runs)]
     speeds = [round(1.1 + 0.5 * i / max(runs - 1, 1), 4) for i in range(runs)]
     out = {"runs": runs, "workers": workers}
+    first = subprocess.run([sys.executable, "-c", FIRST_POOL.format(workers=workers)],
+                           capture_output=True, text=True, check=True)
+    out["startup_s"] = float(first.stdout.split()[-1])
+    with Workers(workers) as pool:  # this process's first pool: its start-up is paid here
+        wait([pool.executor.submit(os.getpid) for _ in range(workers)])
+    legsim = [sys.executable, "-m", "legsim.cli"]
     with tempfile.TemporaryDirectory() as folder:
         files = {}
         for name, text in (("roll", SWEEP.format(rolls=rolls)),
                            ("pulse", PULSE_SWEEP.format(values=speeds))):
             files[name] = Path(folder) / f"{name}.toml"
             files[name].write_text(text)
-        for name, path in files.items():  # as the command line does: workers start with it
+        for name, path in files.items():  # each sweep starts (forks) its own workers
             start = time.perf_counter()
             done = run_sweep(path, Path(folder) / f"{name}-own", workers=workers, progress=False)
             out[f"{name}_s"] = time.perf_counter() - start
             out[f"{name}_ok"] = done.ok
-        if Workers is None:
-            out["roll_over_pulse"] = out["roll_s"] / out["pulse_s"]
-            return out
-        start = time.perf_counter()
-        with Workers(workers) as pool:
-            wait([pool.executor.submit(os.getpid) for _ in range(workers)])
-            out["startup_s"] = time.perf_counter() - start
-            for name, path in files.items():
-                start = time.perf_counter()
-                run_sweep(path, Path(folder) / f"{name}-warm", progress=False, pool=pool)
-                out[f"{name}_warm_s"] = time.perf_counter() - start
+        for name, path in files.items():  # the command line: a new process each
+            start = time.perf_counter()
+            subprocess.run([*legsim, "sweep", str(path), "--out", str(Path(folder) / f"{name}-cli"),
+                            "--workers", str(workers)], capture_output=True, check=True)
+            out[f"{name}_command_s"] = time.perf_counter() - start
     out["roll_over_pulse"] = out["roll_s"] / out["pulse_s"]
-    out["roll_over_pulse_warm"] = out["roll_warm_s"] / out["pulse_warm_s"]
+    out["roll_over_pulse_command"] = out["roll_command_s"] / out["pulse_command_s"]
     return out
 
 
@@ -332,11 +345,12 @@ def report(results: dict) -> str:
                      f"MB), {m['bytes_per_sample']:.0f} B a sample")
     st = results.get("studies")
     if st and "skipped" not in st and "startup_s" in st:
-        lines.append(f"studies of {st['runs']} runs on {st['workers']} workers: roll sweep "
-                     f"{st['roll_s']:.2f} s, pulse sweep {st['pulse_s']:.2f} s (x"
-                     f"{st['roll_over_pulse']:.1f}); on workers already warm (start-up "
-                     f"{st['startup_s']:.2f} s): {st['roll_warm_s']:.2f} s and "
-                     f"{st['pulse_warm_s']:.2f} s (x{st['roll_over_pulse_warm']:.1f})")
+        lines.append(f"studies of {st['runs']} runs on {st['workers']} workers, each starting its "
+                     f"workers: roll sweep {st['roll_s']:.2f} s, pulse sweep {st['pulse_s']:.2f} s "
+                     f"(x{st['roll_over_pulse']:.1f}); as legsim sweep commands "
+                     f"{st['roll_command_s']:.2f} s and {st['pulse_command_s']:.2f} s "
+                     f"(x{st['roll_over_pulse_command']:.1f}); a process's first pool starts in "
+                     f"{st['startup_s']:.2f} s")
     s = results["sweep"]
     if "skipped" in s:
         lines.append(f"sweep: skipped, {s['skipped']}")

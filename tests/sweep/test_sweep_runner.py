@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import multiprocessing
+import os
 
 import pytest
 
@@ -271,3 +273,24 @@ def test_a_killed_dask_worker_loses_nothing(reference, tmp_path, monkeypatch):
     assert table.pop(dies_always)["error"].startswith(
         f"worker died: Dask gave up {1 + RESUBMITS} times")
     assert table == {k: v for k, v in expected.items() if k != dies_always}
+
+
+@pytest.mark.skipif("forkserver" not in multiprocessing.get_all_start_methods(),
+                    reason="no fork server on this platform: workers are spawned")
+def test_later_pools_fork_warm_workers_that_see_the_callers_environment(tmp_path, monkeypatch):
+    """Every pool's workers are forks of one warm server (not spawned and warmed again), and a
+    worker sees the environment and folder of the pool's caller as they are when the pool
+    starts, as a spawned worker would: a variable set, or a folder entered, after the server
+    started still reaches it."""
+    with runner.Workers(1) as first:
+        server = first.executor.submit(os.getppid).result()
+    monkeypatch.setenv("LEGSIM_TEST_POOL_VARIABLE", "after the server started")
+    monkeypatch.chdir(tmp_path)
+    with runner.Workers(1) as second:
+        pool = second.executor
+        assert pool.submit(os.getppid).result() == server != os.getpid()
+        assert pool.submit(runner.forked_warm).result()
+        assert pool.submit(os.getenv, "LEGSIM_TEST_POOL_VARIABLE").result() == \
+            "after the server started"
+        assert pool.submit(os.getcwd).result() == str(tmp_path)
+    assert not runner.forked_warm()  # the caller itself never warmed for its workers

@@ -111,17 +111,42 @@ def test_a_second_sweep_into_a_locked_folder_is_refused(tmp_path, sweep_file, ca
 
 # --- 6. killed, SIGTERMed and interrupted sweeps -------------------------------------------
 
-def _children(pid: int) -> set[int]:
-    found = set()
+def _parents() -> dict[int, int]:
+    found = {}
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
             try:
                 stat = (entry / "stat").read_text()
             except OSError:
                 continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                found.add(int(entry.name))
+            found[int(entry.name)] = int(stat.rsplit(")", 1)[1].split()[1])
     return found
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every process started under ``pid`` (the fork server, the resource tracker, workers)."""
+    parents, found, grown = _parents(), {pid}, True
+    while grown:
+        more = {child for child, parent in parents.items() if parent in found} - found
+        found |= more
+        grown = bool(more)
+    return found - {pid}
+
+
+def _command(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+def _workers(pid: int) -> set[int]:
+    """The sweep's workers: its descendants that started none themselves, but the resource
+    tracker (a fork server that has forked its workers is their parent, not one of them)."""
+    below = _descendants(pid)
+    parents = _parents()
+    tracker = {p for p in below if b"resource_tracker" in _command(p)}
+    return {p for p in below - tracker if not any(parents.get(q) == p for q in below)}
 
 
 def _alive(pid: int) -> bool:
@@ -150,10 +175,10 @@ def _start(sweep, out):
                                 "--out", str(out), "--workers", "2"], env=env,
                                stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    while len(_children(process.pid)) < 2:  # both workers started
+    while len(_workers(process.pid)) < 2:  # both workers started
         assert time.monotonic() < deadline and process.poll() is None
         time.sleep(0.2)
-    return process, _children(process.pid)
+    return process, _descendants(process.pid)
 
 
 def _gone(pids, within_s=60.0) -> bool:

@@ -21,8 +21,11 @@ Failure handling:
   be a worker lost to its node, and a deterministic one costs one run to confirm);
 * the output folder is claimed (:func:`legsim.io.folder.claim_folder`: new, empty, or
   legsim's) and locked while the sweep runs, so a second sweep into it is refused;
-* worker processes exit when the sweep's process dies, however it dies (a watchdog on their
-  parent); Ctrl-C or SIGTERM stops the workers and raises :class:`SweepInterrupted`, every
+* local workers are forks of one fork server per process, which imports legsim and loads the
+  kernels once (:mod:`legsim.sweep.warm_server`; spawned workers where the platform has no
+  fork server), so only a process's first pool pays that start-up;
+* worker processes exit when the sweep's process dies, however it dies (the kernel's parent
+  death signal on the server and on each worker, and a watchdog on both); Ctrl-C or SIGTERM stops the workers and raises :class:`SweepInterrupted`, every
   row the parent has received kept (the chains still in the workers are run again on resume);
 * when every run is done the rows are put in design order.
 """
@@ -88,16 +91,31 @@ class SweepReport:
         return self.executed / self.wall_s if self.wall_s > 0 else 0.0
 
 
-def _watch_parent(parent: int) -> None:
-    """In a worker: exit as soon as the sweep's process is gone (killed, SIGTERMed), instead of
-    waiting forever for work that will not come."""
+#: the module the fork server imports first (:mod:`legsim.sweep.warm_server`: it warms it)
+WARM_SERVER = "legsim.sweep.warm_server"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: it exists
+        return True
+    return True
+
+
+def _watch_parent(sweep: int, parent: int) -> None:
+    """In a worker: exit as soon as the sweep's process or this worker's parent (the fork
+    server, or the sweep itself for a spawned worker) is gone, instead of waiting forever for
+    work that will not come."""
     while True:
         time.sleep(0.5)
-        if os.getppid() != parent:
+        if os.getppid() != parent or not _alive(sweep):
             os._exit(1)
 
 
-def _worker_start(parent: int) -> None:
+def _worker_start(sweep: int, environment: dict, folder: str) -> None:
     # Ctrl-C reaches the whole process group: the parent alone decides what stops
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):  # the kernel kills the worker with its parent, even
@@ -107,18 +125,50 @@ def _worker_start(parent: int) -> None:
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
         except (OSError, AttributeError):
             pass
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    # a fork of a server started earlier: the sweep's environment and folder as they are now,
+    # as a spawned worker would have them
+    if dict(os.environ) != environment:
+        os.environ.clear()
+        os.environ.update(environment)
+    if os.getcwd() != folder:
+        os.chdir(folder)
+    threading.Thread(target=_watch_parent, args=(sweep, os.getppid()), daemon=True).start()
 
 
-def _worker_start_warm(parent: int) -> None:
-    _worker_start(parent)
-    warm()  # imports, the model, the compiled kernels: before the first point arrives
+def forked_warm() -> bool:
+    """Whether this process is a fork of the warm server (or the server itself)."""
+    return getattr(sys.modules.get(WARM_SERVER), "WARMED", False)
 
 
-def _pool(workers: int) -> ProcessPoolExecutor:
-    # spawn: a worker starts clean, whatever threads the parent runs (Dask, progress bars)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_start_warm, initargs=(os.getpid(),))
+def _worker_start_warm(sweep: int, environment: dict, folder: str) -> None:
+    _worker_start(sweep, environment, folder)
+    if not forked_warm():  # spawned, or forked from a fork server that is not ours
+        warm()  # imports, the model, the compiled kernels: before the first point arrives
+
+
+def _context():
+    """Forks of a warm fork server (:mod:`legsim.sweep.warm_server`) where the platform has
+    them, else spawned workers: either way a worker starts clean, whatever threads the parent
+    runs (Dask, progress bars)."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload([WARM_SERVER])  # read when the server starts, once
+    return context
+
+
+def _start_server(context) -> None:
+    """Start the fork server now, if it is not running: it warms while the caller goes on."""
+    if context.get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
+
+
+def _pool(workers: int, context) -> ProcessPoolExecutor:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                               initializer=_worker_start_warm,
+                               initargs=(os.getpid(), dict(os.environ), os.getcwd()))
     for _ in range(workers):  # every worker starts (and warms) now, not at its first point
         pool.submit(os.getpid)
     return pool
@@ -127,32 +177,50 @@ def _pool(workers: int) -> ProcessPoolExecutor:
 class Workers:
     """Local worker processes for one study, started (and warmed) when this is made.
 
-    A study makes it first, then prepares its design, reads its table and so on while the
-    workers import legsim and load the compiled kernels (about 2 s on the benchmark machine);
-    several sweeps may share it (``run_sweep(..., pool=workers)``). A pool broken by a dying
-    worker is replaced by :meth:`restart`; :meth:`stop` ends the workers at once (an
-    interrupted study), :meth:`close` when they are idle.
+    Where the platform has it (Linux, macOS) the workers are forks of one fork server per
+    process, which imports legsim and loads the compiled kernels once, when the first pool of
+    the process is made (about 2-3 s on the benchmark machine), while the study prepares its
+    design; the workers themselves are forked when the study first asks for them
+    (:attr:`executor`), warm, in milliseconds, and so are those of every later pool of the
+    process. Elsewhere each worker is spawned and warms itself. Several sweeps may share one
+    pool (``run_sweep(..., pool=workers)``). A pool broken by a dying worker is replaced by
+    :meth:`restart`; :meth:`stop` ends the workers at once (an interrupted study), :meth:`close`
+    when they are idle.
     """
 
     def __init__(self, count: int):
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
             raise SweepError(f"workers: must be a whole number >= 1, not {count!r}")
         self.count = count
-        self.executor = _pool(count)
+        self._context = _context()
+        self._executor: ProcessPoolExecutor | None = None
+        _start_server(self._context)
+        if self._context.get_start_method() != "forkserver":
+            self._executor = _pool(count, self._context)  # spawned: they warm from now on
+
+    @property
+    def executor(self) -> ProcessPoolExecutor:
+        """The pool (its workers forked from the warm server at the first use)."""
+        if self._executor is None:
+            self._executor = _pool(self.count, self._context)
+        return self._executor
 
     def restart(self) -> ProcessPoolExecutor:
         """A new pool of as many (warm) workers, after this one broke."""
-        self.executor.shutdown(wait=True)
-        self.executor = _pool(self.count)
-        return self.executor
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
+        self._executor = _pool(self.count, self._context)
+        return self._executor
 
     def stop(self) -> None:
         """End the workers now, whatever they run."""
-        _stop(self.executor)
+        if self._executor is not None:
+            _stop(self._executor)
 
     def close(self) -> None:
         """Let idle workers exit."""
-        self.executor.shutdown(wait=False, cancel_futures=True)
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, cancel_futures=True)
 
     def __enter__(self) -> Self:
         return self
