@@ -190,6 +190,12 @@ def build(model: Model, time_step: float = DEFAULT_TIME_STEP,
 
         raise ModelError(f"the engine cannot build this model: {' '.join(str(exc).split())}") \
             from None
+    if not (mj.jnt_stiffness.any() or mj.dof_damping.any() or mj.nu or mj.ntendon):
+        # our force families carry every spring and damper: MuJoCo's passive and actuation
+        # stages would only add zeros (bit for bit the same state; 10-15 % of a bare step)
+        mj.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SPRING
+                                   | mujoco.mjtDisableBit.mjDSBL_DAMPER
+                                   | mujoco.mjtDisableBit.mjDSBL_ACTUATION)
     dofs = {}
     for mj_joint, joint_name, dof, linear in lock_names:
         jid = mj.joint(mj_joint).id

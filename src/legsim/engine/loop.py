@@ -255,7 +255,10 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
     layout = row_layout(d, forces)
     idle = _idle_segment(layout)  # the record arrays of calls that record nothing
     plans = Prescription(engine, min(n, WINDOW))
-    all_stages = (int(m.opt.disableflags), int(m.opt.enableflags))
+    own_stages = (int(m.opt.disableflags), int(m.opt.enableflags))
+    all_stages = own_stages
+    if not d.eq_active.any():  # no lock active: MuJoCo's constraint stage has nothing to solve
+        all_stages = (own_stages[0] | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT), own_stages[1])
     lean_stages = (all_stages[0] | int(mujoco.mjtDisableBit.mjDSBL_SENSOR),
                    all_stages[1] & ~int(mujoco.mjtEnableBit.mjENBL_ENERGY))
     flags, clock = _offsets(m, d)
@@ -301,7 +304,7 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
                 return True
         return False
     finally:
-        m.opt.disableflags, m.opt.enableflags = all_stages
+        m.opt.disableflags, m.opt.enableflags = own_stages
 
 
 def _packed_fields(segment) -> tuple[int, object]:
