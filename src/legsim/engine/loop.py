@@ -35,6 +35,7 @@ import weakref
 import mujoco
 import numba
 import numpy as np
+from numba._dispatcher import compute_fingerprint as fingerprint
 
 from legsim.engine import free_plate as fpl
 from legsim.engine.contact_stop import ContactStop, reached
@@ -81,6 +82,13 @@ _OFFSETS: list[tuple[tuple[int, int], int]] = []
 _PACKED_SEGMENTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: the segments of no rows, by layout (``_idle_segment``)
 _IDLE: dict[tuple, Segment] = {}
+#: each live engine's ``_Bound``
+_BOUND: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: run_steps' compiled code, its type references, by the types of its arguments (``_run_steps``)
+_ENTRIES: dict[tuple, tuple] = {}
+#: the option bits of the steps that neither record nor end an advance
+_SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+_ENERGY_ON = int(mujoco.mjtEnableBit.mjENBL_ENERGY)
 
 
 @numba.njit(cache=True, inline="always")
@@ -205,6 +213,11 @@ def run_steps(model, data, steps, first_step, time, dt, record_every, stop_at_re
     return steps, 0, row, time
 
 
+#: positions of run_steps' type-reference arguments (typed by identity in ``_run_steps``)
+_TYPE_REFS = tuple(run_steps.py_func.__code__.co_varnames.index(name)
+                   for name in ("kernel_types", "record_types"))
+
+
 def _records_in(first: int, count: int, every: int) -> int:
     """Recorded steps among steps first .. first + count - 1."""
     return 0 if not every or count <= 0 else (first + count - 1) // every - (first - 1) // every
@@ -250,14 +263,12 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
     Raises :class:`~legsim.engine.errors.SimulationError` as the plain loop does.
     """
     m, d, forces, dt = engine.mj, engine.data, engine.forces, engine.dt
-    forces.bind(d)  # tables may have been rebuilt since the last advance (a deep copy)
-    mj_arrays = (d.energy, d.xquat, d.eq_active, d.sensordata)
-    layout = row_layout(d, forces)
-    idle = _idle_segment(layout)  # the record arrays of calls that record nothing
+    bound = _bound(engine, forces.bind(d))  # rebound: a table may hold new arrays (a copy)
+    layout, idle, mj_arrays = bound.layout, bound.idle, bound.mj_arrays
     plans = Prescription(engine, min(n, WINDOW))
-    all_stages = (int(m.opt.disableflags), int(m.opt.enableflags))
-    lean_stages = (all_stages[0] | int(mujoco.mjtDisableBit.mjDSBL_SENSOR),
-                   all_stages[1] & ~int(mujoco.mjtEnableBit.mjENBL_ENERGY))
+    opt = m.opt
+    all_stages = (int(opt.disableflags), int(opt.enableflags))
+    lean_stages = (all_stages[0] | _SENSOR_OFF, all_stages[1] & ~_ENERGY_ON)
     flags, clock = _offsets(m, d)
     checked_here = isinstance(stop, ContactStop) and stop.ends.size > 0
     contact = stop if checked_here else _NO_CONTACT_STOP
@@ -285,8 +296,8 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
             segment = engine.snapshots.room(layout, rows) if rows else idle
             plans_now = plans.window(done, steps, n, d.time, dt)
             first_row = segment.used
-            taken, status, segment.used, time = run_steps(
-                *arguments(steps, done, segment, plans_now, kernel))
+            taken, status, segment.used, time = _run_steps(
+                arguments(steps, done, segment, plans_now, kernel))
             done += taken
             engine.steps += taken
             engine.raise_if_reset(time)
@@ -301,7 +312,50 @@ def advance_compiled(engine, n: int, record_every: int, stop) -> bool:
                 return True
         return False
     finally:
-        m.opt.disableflags, m.opt.enableflags = all_stages
+        opt.disableflags, opt.enableflags = all_stages
+
+
+class _Bound:
+    """What an advance takes from an engine's MjData and force arguments (``ForceSystem.bind``)
+    besides the arrays themselves: the row layout of its record, the segment of calls that
+    record nothing, MuJoCo's arrays that the loop reads. Made again when either changes."""
+
+    def __init__(self, data, forces, arguments: tuple):
+        self.data, self.arguments = data, arguments
+        self.layout = row_layout(data, forces)
+        self.idle = _idle_segment(self.layout)
+        self.mj_arrays = (data.energy, data.xquat, data.eq_active, data.sensordata)
+
+
+def _bound(engine, arguments: tuple) -> _Bound:
+    """The engine's :class:`_Bound` for its data and these force arguments (the same tuple
+    while no argument changed: a deep copy of the engine, or a new table array, makes anew)."""
+    bound = _BOUND.get(engine)
+    if bound is None or bound.data is not engine.data or bound.arguments is not arguments:
+        bound = _BOUND[engine] = _Bound(engine.data, engine.forces, arguments)
+    return bound
+
+
+def _run_steps(arguments: tuple) -> tuple:
+    """``run_steps(*arguments)``, calling its compiled code directly once the dispatcher has
+    chosen it for arguments of the same numba types: the dispatcher types the two type
+    references anew on every call (hashing the fifty-array tuple types, ~0.1 ms a call).
+    Equal types are told by numba's own fingerprint of the other arguments and the identity
+    of the type references (``compiled_call.pack`` keeps one object per tuple type)."""
+    refs = tuple(arguments[i] for i in _TYPE_REFS)
+    try:
+        key = (fingerprint(tuple(a for i, a in enumerate(arguments) if i not in _TYPE_REFS)),
+               *map(id, refs))
+    except (NotImplementedError, TypeError):  # a value numba takes no fingerprint of
+        return run_steps(*arguments)
+    known = _ENTRIES.get(key)
+    if known is not None and all(a is b for a, b in zip(known[1], refs)):
+        return known[0](*arguments)
+    result = run_steps(*arguments)  # typed, compiled or loaded from the cache if need be
+    chosen = run_steps.overloads.get(tuple(numba.typeof(a) for a in arguments))
+    if chosen is not None:
+        _ENTRIES[key] = (chosen.entry_point, refs)
+    return result
 
 
 def _packed_fields(segment) -> tuple[int, object]:

@@ -102,9 +102,10 @@ class Spilled:
             return np.zeros((*shape, self.rows), dtype=dtype)
         return np.memmap(self.folder / name, dtype=dtype, mode="r", shape=(*shape, self.rows))
 
-    def column(self, name: str, index: tuple = ()) -> np.ndarray:
-        """The rows of field ``name`` (``index`` within a row), read into memory."""
-        return np.moveaxis(np.array(self._field(name)[index]), -1, 0)
+    def column(self, name: str, index: tuple = (), start: int = 0) -> np.ndarray:
+        """The rows of field ``name`` (``index`` within a row) from row ``start`` on, read into
+        memory."""
+        return np.moveaxis(np.array(self._field(name)[index][..., start:]), -1, 0)
 
     def row(self, i: int) -> dict:
         """Snapshot ``i`` of this block."""
@@ -178,13 +179,23 @@ class Recording:
         for i in range(len(self)):
             yield self[i]
 
-    def stacked(self, key: str, index: tuple = ()) -> np.ndarray:
-        """One field over all snapshots, stacked along axis 0 (a new array); ``index`` picks
-        within a row (``(row, column)`` of a family's outputs), so a long record is read one
-        column at a time."""
-        where = (slice(None), *index)
-        parts = [s.column(key, index) if isinstance(s, Spilled) else s.arrays[key][:s.used][where]
-                 for s in self.segments if s.used]
-        if not parts:
+    def stacked(self, key: str, index: tuple = (), start: int = 0) -> np.ndarray:
+        """One field over the snapshots from ``start`` on (0: all; negative: counted from the
+        end, as in a slice), stacked along axis 0 (a new array); ``index`` picks within a row
+        (``(row, column)`` of a family's outputs), so a long record is read one column at a
+        time. Only the segments holding those snapshots are read: the tail of a long record
+        costs what the tail holds."""
+        if not len(self):
             raise ValueError("the engine recorded no samples")
+        start = max(start + len(self), 0) if start < 0 else start
+        where = (slice(None), *index)
+        parts, first = [], 0  # first: index of the segment's first snapshot in the record
+        for s in self.segments:
+            skip, first = max(start - first, 0), first + s.used
+            if skip >= s.used:
+                continue
+            parts.append(s.column(key, index, skip) if isinstance(s, Spilled)
+                         else s.arrays[key][skip:s.used][where])
+        if not parts:  # start at or past the end: no rows, a row's shape
+            return self.stacked(key, index)[:0]
         return np.concatenate(parts)

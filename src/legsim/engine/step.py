@@ -318,7 +318,7 @@ class Engine:
             family, _, attr = source.partition(".")
             rows[field][row] = getattr(tables[family], attr)
 
-    def stacked(self, key: str, index: tuple = ()) -> np.ndarray:
-        """A snapshot field over all snapshots, stacked along axis 0 (``index``: within a row,
-        see :meth:`~legsim.engine.recording.Recording.stacked`)."""
-        return self.snapshots.stacked(key, index)
+    def stacked(self, key: str, index: tuple = (), start: int = 0) -> np.ndarray:
+        """A snapshot field over the snapshots from ``start`` on (0: all), stacked along axis 0
+        (``index``: within a row; see :meth:`~legsim.engine.recording.Recording.stacked`)."""
+        return self.snapshots.stacked(key, index, start)

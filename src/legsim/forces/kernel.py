@@ -118,12 +118,18 @@ class ForceSystem:
             self.bind(data)
         return self._args
 
-    def bind(self, data):
-        """Fix the argument list for one MjData (its arrays keep their addresses)."""
-        tables = [table for _, table in self.families()]
-        self._args = self.kernel.bind(data, self._rootid, (self.law_x, self.law_y, self.law_n),
-                                      tables)
+    def bind(self, data) -> tuple:
+        """Fix the argument list for one MjData (its arrays keep their addresses) and return it:
+        the same tuple as before while every argument is the same array (the compiled loop
+        then reuses what it prepared from it), a new one when a table or the data changed."""
+        tables = [getattr(self, f.attribute) for f in self.kernel.families]
+        args = self.kernel.bind(data, self._rootid, (self.law_x, self.law_y, self.law_n),
+                                tables)
+        old = self._args
+        if old is None or len(old) != len(args) or any(a is not b for a, b in zip(args, old)):
+            self._args = args
         self._data = data
+        return self._args
 
     def packed(self, data, meanwhile=None) -> tuple[int, object, tuple[int, ...]]:
         """The compiled loop's view of ``arguments(data)``: the address of the packed block,
@@ -134,7 +140,8 @@ class ForceSystem:
         first run, given the three with placeholder entries of the same type
         (:meth:`~legsim.forces.registry.Kernel.entry_points`)."""
         args = self.arguments(data)
-        if self._packed is None or any(a is not b for a, b in zip(args, self._packed[0])):
+        if self._packed is None or (args is not self._packed[0]
+                                    and any(a is not b for a, b in zip(args, self._packed[0]))):
             block, tuple_type = pack(args)
             address = block.ctypes.data
 

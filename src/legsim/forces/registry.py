@@ -415,6 +415,12 @@ class Kernel:
             raise ValueError(f"force families named twice: {names}")
         self.arguments = argument_names(self.families)
         self.position = {n: i for i, n in enumerate(self.arguments)}
+        #: where ``bind`` finds each argument: (0, position in its shared arrays) or
+        #: (1 + family index, attribute of the family's table)
+        tables = {f.name: i for i, f in enumerate(self.families)}
+        self._sources = tuple((1 + tables[family], attr) if attr else (0, (_HEAD + _TAIL).index(name))
+                              for name in self.arguments
+                              for family, _, attr in [name.partition(".")])
         probe = kernel_source(self.families, "x")
         digest = hashlib.sha1(probe.encode())
         for family in self.families:
@@ -465,16 +471,10 @@ class Kernel:
     def bind(self, data, rootid, laws, tables) -> tuple:
         """The argument tuple for one MjData, the law pool ``laws`` (x, y, n) and the tables
         (in family order)."""
-        shared = {"qpos": data.qpos, "qvel": data.qvel, "xpos": data.xpos, "xmat": data.xmat,
-                  "xipos": data.xipos, "cvel": data.cvel, "subtree_com": data.subtree_com,
-                  "rootid": rootid, "law_x": laws[0], "law_y": laws[1], "law_n": laws[2],
-                  "qfrc": data.qfrc_applied, "xfrc": data.xfrc_applied}
-        by_name = {f.name: t for f, t in zip(self.families, tables)}
-        out = []
-        for name in self.arguments:
-            family, _, attr = name.partition(".")
-            out.append(getattr(by_name[family], attr) if attr else shared[name])
-        return tuple(out)
+        shared = (data.qpos, data.qvel, data.xpos, data.xmat, data.xipos, data.cvel,  # _HEAD
+                  data.subtree_com, rootid, *laws, data.qfrc_applied, data.xfrc_applied)
+        return tuple(shared[attr] if where == 0 else getattr(tables[where - 1], attr)
+                     for where, attr in self._sources)
 
     def describe_status(self, status: int, tables) -> str:
         """The element a non-zero status code names."""

@@ -365,7 +365,7 @@ def _settle(engine: Engine, scenario: Scenario, ramp_end: float, events: list) -
         engine.advance(window, record_every)
         if engine.time < ramp_end - 0.5 * engine.dt:
             continue
-        speeds = engine.stacked("qvel")[rows:]
+        speeds = engine.stacked("qvel", start=rows)
         wobble = speeds - speeds.mean(axis=0)  # what still rings, beside the slow creep
         if np.max(np.abs(speeds)) <= REST_SPEED and np.max(np.abs(wobble)) <= REST_WOBBLE:
             break
@@ -385,7 +385,7 @@ def _settle(engine: Engine, scenario: Scenario, ramp_end: float, events: list) -
             engine.advance(step, record_every)
             reached += hasten * step
             fastest = max(fastest, hasten)
-            creep = float(np.max(np.abs(engine.stacked("qvel")[rows:]))) / hasten
+            creep = float(np.max(np.abs(engine.stacked("qvel", start=rows)))) / hasten
     finally:
         forces.hasten_creep(1.0)
     held = round((pos.harness_lock_s - engine.time) / period) * period
