@@ -87,3 +87,27 @@ def test_a_copy_shares_finished_segments_read_only_and_grows_on_its_own(skeleton
     engine.advance(300 * engine.dt, record_every=1)  # the original goes on as the twin did
     for field in ("qpos", "qvel", "belt", "sensor", "time"):
         np.testing.assert_array_equal(twin.stacked(field), engine.stacked(field))
+
+
+def test_a_tail_read_is_the_tail_of_the_stacked_field(skeleton):
+    """``stacked(key, start=k)`` (``_settle``'s read of its last window) equals the stacked field
+    from row k on, for k before, at and after segment boundaries, negative, and past the end."""
+    engine = Engine(build(skeleton, gravity=(0.0, 0.0, -9.81)))
+    engine.set_coordinate("knee", "rotation", 1.0)
+    for steps in (700, 500, 900):  # a segment (1024 rows) each: no room left in the one before
+        engine.advance(steps * engine.dt, record_every=1)
+    assert [s.used for s in engine.snapshots.segments] == [700, 500, 900]
+    total = len(engine.snapshots)
+    for start in (0, 1, 699, 700, 1199, 1200, 1201, total - 1, -1, -250, -total, -total - 5):
+        for key, index in (("qvel", ()), ("time", ()), ("restraint", (2, 0)),
+                           ("xpos", (slice(None), 2))):
+            whole = engine.stacked(key, index)
+            tail = engine.stacked(key, index, start=start)
+            assert tail.dtype == whole.dtype
+            np.testing.assert_array_equal(tail, whole[start:], err_msg=f"{key} from {start}")
+    for start in (total, total + 3):  # nothing left: no rows, a row's shape
+        empty = engine.stacked("xpos", start=start)
+        assert empty.shape == (0,) + engine.stacked("xpos").shape[1:]
+    tail = engine.stacked("qvel", start=total - 3)
+    tail += 1.0  # a new array, not a view of the record
+    np.testing.assert_array_equal(engine.stacked("qvel")[-3:] + 1.0, tail)

@@ -63,6 +63,32 @@ def test_a_spilled_record_reads_back_bit_for_bit(skeleton, monkeypatch):
         np.testing.assert_array_equal(ra[name], rb[name])
 
 
+def test_a_tail_read_of_a_spilled_record_is_the_tail_of_the_whole(skeleton, monkeypatch):
+    """``stacked(key, start=k)`` on a record partly on disk equals the record held in memory
+    from row k on: k in a spilled block, at its end, in the segments in memory, negative."""
+    def pieces():  # 600 rows in six advances: segments of 100 rows, spilled two by two
+        engine = _swing(skeleton, 0.01)
+        for _ in range(5):
+            engine.advance(0.01, record_every=10)
+        return engine
+
+    whole = pieces()
+    monkeypatch.setattr(recording, "SPILL_ROWS", SPILL)
+    monkeypatch.setattr(recording, "SEGMENT_ROWS", SEGMENT)
+    spilled = pieces()
+    blocks = [(type(s), s.used) for s in spilled.snapshots.segments]
+    assert [kind for kind, _ in blocks].count(Spilled) >= 2 and blocks[-1][0] is Segment, blocks
+    edges = np.cumsum([used for _, used in blocks])
+    starts = {0, 1, 599, -1, -130, -600, *edges[:-1].tolist(), *(edges[:-1] - 1).tolist(),
+              *(edges[:-1] + 7).tolist()}
+    for start in sorted(starts):
+        for key, index in (("qpos", ()), ("time", ()), ("restraint", (2, 0)),
+                           ("restraint", (slice(None), 1))):
+            np.testing.assert_array_equal(spilled.stacked(key, index, start=start),
+                                          whole.stacked(key, index)[start:],
+                                          err_msg=f"{key} {index} from {start}")
+
+
 def test_copies_share_the_files_which_go_with_the_last_copy(skeleton, small_spills):
     engine = _swing(skeleton)
     block = next(s for s in engine.snapshots.segments if isinstance(s, Spilled))
