@@ -214,8 +214,8 @@ def run_steps(model, data, steps, first_step, time, dt, record_every, stop_at_re
 
 
 #: positions of run_steps' type-reference arguments (typed by identity in ``_run_steps``)
-_TYPE_REFS = tuple(run_steps.py_func.__code__.co_varnames.index(name)
-                   for name in ("kernel_types", "record_types"))
+_TYPE_REFS = tuple(sorted(run_steps.py_func.__code__.co_varnames.index(name)
+                          for name in ("kernel_types", "record_types")))
 
 
 def _records_in(first: int, count: int, every: int) -> int:
@@ -342,19 +342,20 @@ def _run_steps(arguments: tuple) -> tuple:
     references anew on every call (hashing the fifty-array tuple types, ~0.1 ms a call).
     Equal types are told by numba's own fingerprint of the other arguments and the identity
     of the type references (``compiled_call.pack`` keeps one object per tuple type)."""
-    refs = tuple(arguments[i] for i in _TYPE_REFS)
+    first, second = _TYPE_REFS
+    refs = (arguments[first], arguments[second])
     try:
-        key = (fingerprint(tuple(a for i, a in enumerate(arguments) if i not in _TYPE_REFS)),
-               *map(id, refs))
+        key = (fingerprint(arguments[:first] + arguments[first + 1:second]
+                           + arguments[second + 1:]), id(refs[0]), id(refs[1]))
     except (NotImplementedError, TypeError):  # a value numba takes no fingerprint of
         return run_steps(*arguments)
     known = _ENTRIES.get(key)
-    if known is not None and all(a is b for a, b in zip(known[1], refs)):
+    if known is not None and known[1] is refs[0] and known[2] is refs[1]:
         return known[0](*arguments)
     result = run_steps(*arguments)  # typed, compiled or loaded from the cache if need be
     chosen = run_steps.overloads.get(tuple(numba.typeof(a) for a in arguments))
     if chosen is not None:
-        _ENTRIES[key] = (chosen.entry_point, refs)
+        _ENTRIES[key] = (chosen.entry_point, *refs)
     return result
 
 

@@ -78,6 +78,10 @@ ARG_PLATE_OUT = argument("plane_contact.out")
 RECORDED = STANDARD.fields
 
 
+#: what ``ForceSystem.bind`` keeps of one MjData (a copy or a pickle binds to its own)
+_BOUND_VIEWS = ("_args", "_data", "_packed", "_data_arrays")
+
+
 class ForceSystem:
     """All force elements of a built model, ready for the step loop."""
 
@@ -93,7 +97,7 @@ class ForceSystem:
             setattr(self, family.attribute, family.make_table(built, self.pool, options))
         self.law_x, self.law_y, self.law_n = self.pool.arrays()
         self._rootid = np.ascontiguousarray(built.mj.body_rootid, dtype=np.int64)
-        self._args = self._packed = None
+        self._args = self._packed = self._data = self._data_arrays = None
         self._creep_rates = {}  # the model's values of CREEP_RATES, kept by hasten_creep
 
     def __deepcopy__(self, memo):
@@ -104,9 +108,13 @@ class ForceSystem:
             if key == "kernel":  # compiled code: shared
                 new.kernel = value
                 continue
-            setattr(new, key, None if key in ("_args", "_data", "_packed")
+            setattr(new, key, None if key in _BOUND_VIEWS
                     else copy.deepcopy(value, memo))
         return new
+
+    def __getstate__(self):
+        # pickled (sent to another process): the bound arguments view this process's MjData
+        return {key: None if key in _BOUND_VIEWS else value for key, value in self.__dict__.items()}
 
     def families(self):
         """(name, table) of each family, in kernel order."""
@@ -122,9 +130,11 @@ class ForceSystem:
         """Fix the argument list for one MjData (its arrays keep their addresses) and return it:
         the same tuple as before while every argument is the same array (the compiled loop
         then reuses what it prepared from it), a new one when a table or the data changed."""
+        if self._data is not data:
+            self._data_arrays = self.kernel.data_arrays(data)
         tables = [getattr(self, f.attribute) for f in self.kernel.families]
-        args = self.kernel.bind(data, self._rootid, (self.law_x, self.law_y, self.law_n),
-                                tables)
+        args = self.kernel.bind(self._data_arrays, self._rootid,
+                                (self.law_x, self.law_y, self.law_n), tables)
         old = self._args
         if old is None or len(old) != len(args) or any(a is not b for a, b in zip(args, old)):
             self._args = args

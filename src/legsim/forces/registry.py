@@ -468,11 +468,18 @@ class Kernel:
             self._entries[tuple_type] = tuple(entries[i] for i in range(len(jobs)))
         return self._entries[tuple_type]
 
-    def bind(self, data, rootid, laws, tables) -> tuple:
-        """The argument tuple for one MjData, the law pool ``laws`` (x, y, n) and the tables
-        (in family order)."""
-        shared = (data.qpos, data.qvel, data.xpos, data.xmat, data.xipos, data.cvel,  # _HEAD
-                  data.subtree_com, rootid, *laws, data.qfrc_applied, data.xfrc_applied)
+    @staticmethod
+    def data_arrays(data) -> tuple:
+        """The MjData arrays of the argument tuple (``bind``'s ``data_arrays``: MuJoCo hands out
+        the same array objects for the life of an MjData, so they can be taken once)."""
+        return (data.qpos, data.qvel, data.xpos, data.xmat, data.xipos, data.cvel,
+                data.subtree_com, data.qfrc_applied, data.xfrc_applied)
+
+    def bind(self, data_arrays, rootid, laws, tables) -> tuple:
+        """The argument tuple for one MjData's ``data_arrays``, the law pool ``laws``
+        (x, y, n) and the tables (in family order)."""
+        *head, qfrc, xfrc = data_arrays
+        shared = (*head, rootid, *laws, qfrc, xfrc)  # _HEAD, _TAIL
         return tuple(shared[attr] if where == 0 else getattr(tables[where - 1], attr)
                      for where, attr in self._sources)
 
