@@ -418,7 +418,8 @@ class Kernel:
         #: where ``bind`` finds each argument: (0, position in its shared arrays) or
         #: (1 + family index, attribute of the family's table)
         tables = {f.name: i for i, f in enumerate(self.families)}
-        self._sources = tuple((1 + tables[family], attr) if attr else (0, (_HEAD + _TAIL).index(name))
+        self._sources = tuple((1 + tables[family], attr) if attr
+                              else (0, (_HEAD + _TAIL).index(name))
                               for name in self.arguments
                               for family, _, attr in [name.partition(".")])
         probe = kernel_source(self.families, "x")

@@ -25,8 +25,9 @@ Failure handling:
   kernels once (:mod:`legsim.sweep.warm_server`; spawned workers where the platform has no
   fork server), so only a process's first pool pays that start-up;
 * worker processes exit when the sweep's process dies, however it dies (the kernel's parent
-  death signal on the server and on each worker, and a watchdog on both); Ctrl-C or SIGTERM stops the workers and raises :class:`SweepInterrupted`, every
-  row the parent has received kept (the chains still in the workers are run again on resume);
+  death signal on the server and on each worker, and a watchdog in each worker); Ctrl-C or
+  SIGTERM stops the workers and raises :class:`SweepInterrupted`, every row the parent has
+  received kept (the chains still in the workers are run again on resume);
 * when every run is done the rows are put in design order.
 """
 
