@@ -73,6 +73,7 @@ def reference_belt_forces(time, dt, mj, data, law_x, law_y, law_n, i_par, f_par,
     e_plus = np.maximum(length - f_par[:, B.MAXWELL_SLACK], 0.0)  # the Maxwell branch's own
     e_d = state[:, B.E_D]
     nxt = state.copy()
+    nxt[:, B.LONGEST] = np.maximum(state[:, B.LONGEST], length)  # every row, ruptured or not
     out = np.zeros((rows, B.OUT_SIZE))
     out[:, B.OUT_LENGTH], out[:, B.OUT_ELONGATION], out[:, B.OUT_RATE] = length, e, rate
     out[:, B.OUT_STRAIN], out[:, B.OUT_DAMPER] = e / f_par[:, B.SLACK], e_d

@@ -377,6 +377,7 @@ def test_kernel_matches_the_numpy_reference_on_random_states(variant):
             table.state[:, B.E_D] = rng.uniform(0.0, 0.004, rows)
             table.state[:, B.DISSIPATED] = rng.uniform(0.0, 1.0, rows)
             table.state[:, B.RUPTURED] = rng.random(rows) < 0.1
+            table.state[:, B.LONGEST] = rng.uniform(0.0, 0.5, rows)  # [m]: below or above L
             table.f_par[:, B.FAILURE] = base_failures[:, 0] * rng.uniform(0.05, 2.0, rows)
             table.f_par[:, B.GROUP_FAILURE] = base_failures[:, 1] * rng.uniform(0.05, 1.2)
             time = rng.uniform(-0.7, 0.1)
@@ -523,3 +524,31 @@ def test_energy_balance_of_a_released_foot(rig):
     assert stored0 > 50.0 and totals[-1, 2] > 0.5 * stored0
     drift = np.abs(totals.sum(axis=1) - totals[0].sum()).max()
     assert drift < 3e-3 * stored0
+
+
+def test_the_longest_length_state_is_the_longest_length_of_every_step(model):
+    """The state ``LONGEST`` after a run is the largest path length of every step taken and of
+    the pose the Maxwell elements were relaxed at (a foot swinging free, hip and knee locked):
+    the compiled loop's against the lengths a plain loop's steps evaluated, one by one."""
+    from legsim.engine.step import Engine
+
+    engine = Engine(build(model))
+    engine.set_coordinate("ankle", "rotation", math.radians(-15.0), rate=12.0)
+    engine.set_coordinate("subtalar", "rotation", math.radians(-8.0), rate=-6.0)
+    engine.lock("hip_rotation", "hip_slide", "knee_rotation", "knee_slide")
+    engine.forward()
+    engine.relax_maxwell()
+    belts = engine.forces.belts
+    longest = belts.out[:, B.OUT_LENGTH].copy()  # the relaxed pose
+    np.testing.assert_array_equal(belts.state[:, B.LONGEST], longest)
+    plain, compiled = copy.deepcopy(engine), copy.deepcopy(engine)
+    plain.compiled = False
+    steps = 3000
+    for _ in range(steps):
+        plain.advance(plain.dt)
+        longest = np.maximum(longest, plain.forces.belts.out[:, B.OUT_LENGTH])
+        np.testing.assert_array_equal(plain.forces.belts.state[:, B.LONGEST], longest)
+    compiled.advance(steps * compiled.dt)
+    np.testing.assert_array_equal(compiled.forces.belts.state[:, B.LONGEST], longest)
+    start, end = engine.forces.belts.out[:, B.OUT_LENGTH], plain.forces.belts.out[:, B.OUT_LENGTH]
+    assert np.any((longest > start) & (longest > end))  # a longest length between start and end

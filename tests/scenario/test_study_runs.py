@@ -173,3 +173,104 @@ def test_values_the_positioning_did_use_are_positioned_again(model, positioned):
         varied = prepare(model, _short({key: value}))
         assert not np.array_equal(varied.engine.stacked("qpos"),
                                   prepared.engine.stacked("qpos")), key
+
+
+# -- reuse: belts that stayed slack, the side of a restraint never reached --------------------
+
+def _slack_belts(model, reached) -> list[tuple[str, str]]:
+    """(section, name) of every belt whose longest length stayed within both its slacks."""
+    slack = []
+    for section in ("ligaments", "muscles"):
+        for name, belt in getattr(model, section).items():
+            row = reached.rows[("belts", f"{section[:-1]}_{name}")]
+            if all(reached.longest[row] <= s for s in reuse._slacks(belt)):
+                slack.append((section, name))
+    return slack
+
+
+def _seeded_never_engaged(rng, model, reached) -> dict:
+    """Values of belts that stayed slack (law A and B, Maxwell spring and damper, each 0.1-10
+    times the model's, log-uniform) and of the ankle's plantarflexion side, which the
+    dorsiflexed positioning never reached (A and B 0.2-5 times), drawn over what the schema
+    accepts."""
+    overrides = {}
+    for section, name in _slack_belts(model, reached):
+        belt = getattr(model, section)[name]
+        key = f"{section}.{name}"
+        values = {f"{key}.law.A": belt.law.A, f"{key}.law.B": belt.law.B}
+        if belt.maxwell is not None:
+            values[f"{key}.maxwell.spring.k"] = belt.maxwell.spring.k
+            values[f"{key}.maxwell.damping"] = belt.maxwell.damping.value
+        for path, value in values.items():
+            if value is not None and rng.random() < 0.7:
+                overrides[path] = float(value * np.exp(rng.uniform(np.log(0.1), np.log(10.0))))
+    ankle = model.joints["ankle"].restraints["rotation"].loading
+    for letter in ("A", "B"):
+        overrides[f"joints.ankle.restraints.rotation.loading.{letter}"] = float(
+            getattr(ankle, letter) * np.exp(rng.uniform(np.log(0.2), np.log(5.0))))
+    return overrides
+
+
+def test_the_positioning_leaves_four_belts_slack_and_the_ankle_plantarflexion_side_unreached(
+        model, positioned):
+    """What the rules below stand on, for the dorsiflexed positioning: belts whose longest
+    length stayed within their slacks (their Maxwell dampers at exactly 0), and the ankle's
+    positive (plantarflexion) side with a peak of exactly 0."""
+    _, prepared, reached = positioned
+    slack = _slack_belts(model, reached)
+    assert len(slack) >= 2
+    rows = [reached.rows[("belts", f"{section[:-1]}_{name}")] for section, name in slack]
+    assert np.all(reached.damper[rows] == 0.0)
+    recorded = prepared.engine.stacked("belt")[:, :, blt.OUT_LENGTH].max(axis=0)
+    assert np.all(reached.longest >= recorded)  # the samples are some of the steps
+    assert reached.positive[reached.rows[("restraints", "ankle_rotation")]] == 0.0
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_positioning_retargeted_to_a_slack_belts_or_an_unreached_sides_values_is_the_fresh_one(
+        model, positioned, seed):
+    """Laws, Maxwell springs and dampers of belts that stayed slack, and the ankle's law on the
+    side it never reached, at seeded values: the retargeted positioning gives the fresh run's
+    channels, events and solver flags bit for bit, and its belt parameters and law tables are
+    those of a fresh build of the new model."""
+    _, prepared, reached = positioned
+    overrides = _seeded_never_engaged(np.random.default_rng(seed), model, reached)
+    settings = _settings(model, positioned, overrides)
+    assert settings, "values the positioning never used must be reusable"
+    varied = _short(overrides)
+    judged = apply_overrides(model, varied)
+    engine = reuse.retarget(prepared.engine, settings, judged)
+    tables = ForceSystem(build(judged))
+    for array in ("f_par", "i_par"):
+        np.testing.assert_array_equal(getattr(engine.forces.belts, array),
+                                      getattr(tables.belts, array))
+    for array in ("law_x", "law_y", "law_n"):
+        np.testing.assert_array_equal(getattr(engine.forces, array), getattr(tables, array))
+    engine.forces.hasten_creep(1.0)  # the model's creep rates it restores are the new ones too
+    np.testing.assert_array_equal(engine.forces.belts.f_par, tables.belts.f_par)
+    _same_channels(simulate(model, varied, prepared=Prepared(model, varied, engine,
+                                                             prepared.events)),
+                   simulate(model, varied))
+    kept = ForceSystem(build(apply_overrides(model, _short({}))))
+    np.testing.assert_array_equal(prepared.engine.forces.law_y, kept.law_y)  # left as it was
+
+
+def test_values_a_taut_belt_or_a_reached_side_used_are_positioned_again(model, positioned):
+    """A taut belt's law, a slack length short enough that the belt would have pulled, the
+    ankle's law on the side it reached (and, by the energies, which run through the negative
+    side's node integrals, not its unreached side either way), and a restraint reached on both
+    sides: not reusable, and each does change the positioning (the check is not vacuous)."""
+    _, prepared, reached = positioned
+    atfl = reached.longest[reached.rows[("belts", "ligament_atfl")]]
+    engaging = {"ligaments.ptfl.law.A": 2.0 * model.ligaments["ptfl"].law.A,
+                "ligaments.atfl.slack_length": float(1e3 * atfl - 1.0),  # [mm]: 1 mm taut
+                "joints.ankle.restraints.rotation.loading.A_negative": 3.0,
+                "joints.subtalar.restraints.rotation.loading.A":
+                    2.0 * model.joints["subtalar"].restraints["rotation"].loading.A}
+    for key, value in engaging.items():
+        assert _settings(model, positioned, {key: value}) is None, key
+        again = prepare(model, _short({key: value}))
+        assert not np.array_equal(again.engine.stacked("qpos"),
+                                  prepared.engine.stacked("qpos")), key
+    assert _settings(model, positioned, {"ligaments.atfl.slack_length":
+                                         float(1e3 * atfl + 5.0)}) is None  # L - L0: a channel

@@ -12,18 +12,21 @@ from legsim.sweep import worker
 
 PARAMETERS = ("model_overrides.ligaments.pitfl.failure_force",
               "model_overrides.plane_contacts.mt1.characteristic.bottoming.tissue_thickness",
-              "model_overrides.muscles.soleus.law.A")
-#: (pitfl failure force [N], mt1 tissue thickness [mm], soleus law A) of consecutive points,
-#: and what the worker may do for each given the points before it
+              "model_overrides.muscles.soleus.law.A", "model_overrides.ligaments.atfl.law.A",
+              "model_overrides.joints.ankle.restraints.rotation.loading.A")
+#: (pitfl failure force [N], mt1 tissue thickness [mm], soleus law A, atfl law A, ankle law A
+#: [N m]) of consecutive points, and what the worker may do for each given the points before it
 POINTS = [
-    ((700.0, 11.0, 66.21), "fresh"),
-    ((800.0, 11.0, 66.21), "run"),        # a higher failure force than any tension reached
-    ((800.0, 14.0, 66.21), "run"),        # a thicker pad than the deepest compression
-    ((500.0, 14.0, 66.21), "fresh"),      # below the force the kept runs were proven for
-    ((500.0, 14.0, 50.0), "fresh"),       # a law the run used
-    ((500.0, 1.0, 50.0), "fresh"),        # a pad thinner than the compression: bottoms out
-    ((80.0, 14.0, 66.21), "fresh"),       # the ligament ruptures in the impact ...
-    ((90.0, 14.0, 66.21), "positioning"),  # ... not in the positioning: that is reused
+    ((700.0, 11.0, 66.21, 23.72, 1.5), "fresh"),
+    ((800.0, 11.0, 66.21, 23.72, 1.5), "run"),   # a higher failure force than any tension reached
+    ((800.0, 14.0, 66.21, 23.72, 1.5), "run"),   # a thicker pad than the deepest compression
+    ((500.0, 14.0, 66.21, 23.72, 1.5), "fresh"),  # below the force the kept runs were proven for
+    ((500.0, 14.0, 50.0, 23.72, 1.5), "fresh"),  # a law the run used
+    ((500.0, 1.0, 50.0, 23.72, 1.5), "fresh"),   # a pad thinner than the compression: bottoms out
+    ((80.0, 14.0, 66.21, 23.72, 1.5), "fresh"),  # the ligament ruptures in the impact ...
+    ((90.0, 14.0, 66.21, 23.72, 1.5), "positioning"),  # ... not in the positioning: reused
+    ((90.0, 14.0, 66.21, 40.0, 1.5), "run"),     # the law of a ligament that stayed slack
+    ((90.0, 14.0, 66.21, 40.0, 2.5), "run"),     # the ankle's plantarflexion side: not reached
 ]
 
 

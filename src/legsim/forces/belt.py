@@ -58,7 +58,8 @@ F_PAR = Columns("f_par", ("SLACK", 1, "m", "slack length L0"), ("DAMPING", 1, "N
 STATE = Columns("state", ("E_D", 1, "m", "damper elongation e_d"),
                 ("DISSIPATED", 1, "J", "dissipated so far"),
                 ("RUPTURED", 1, "1", "1.0 once ruptured"), ("RUPTURE_TIME", 1, "s", "when"),
-                ("RUPTURE_FORCE", 1, "N", "own tension, or the group's resultant, then"))
+                ("RUPTURE_FORCE", 1, "N", "own tension, or the group's resultant, then"),
+                ("LONGEST", 1, "m", "longest L of any step and of the relaxed pose"))
 OUT = Columns("out", ("TENSION", 1, "N", "total tension, >= 0"),
               ("BELT", 1, "N", "belt part (law + damping)"), ("MAXWELL", 1, "N", "Maxwell part"),
               ("LENGTH", 1, "m", "path length L"),
@@ -78,8 +79,9 @@ SLACK, DAMPING, MAXWELL_DAMPING, MAXWELL_K, FAILURE, GROUP_FAILURE, MAXWELL_SLAC
     F_PAR.SLACK, F_PAR.DAMPING, F_PAR.MAXWELL_DAMPING, F_PAR.MAXWELL_K, F_PAR.FAILURE,
     F_PAR.GROUP_FAILURE, F_PAR.MAXWELL_SLACK)
 F_SIZE = F_PAR.size
-E_D, DISSIPATED, RUPTURED, RUPTURE_TIME, RUPTURE_FORCE = (
-    STATE.E_D, STATE.DISSIPATED, STATE.RUPTURED, STATE.RUPTURE_TIME, STATE.RUPTURE_FORCE)
+E_D, DISSIPATED, RUPTURED, RUPTURE_TIME, RUPTURE_FORCE, LONGEST = (
+    STATE.E_D, STATE.DISSIPATED, STATE.RUPTURED, STATE.RUPTURE_TIME, STATE.RUPTURE_FORCE,
+    STATE.LONGEST)
 STATE_SIZE = STATE.size
 (OUT_TENSION, OUT_BELT, OUT_MAXWELL, OUT_LENGTH, OUT_ELONGATION, OUT_RATE, OUT_STRAIN,
  OUT_DAMPER, OUT_STORED, OUT_DISSIPATED, OUT_RUPTURED, OUT_RUPTURE_TIME, OUT_RUPTURE_FORCE,
@@ -154,6 +156,7 @@ def _evaluate_row(time, dt, with_energy, xpos, xmat, cvel, subtree_com, rootid, 
     e_plus, e_d = max(length - f_par[r, MAXWELL_SLACK], 0.0), state[r, E_D]  # Maxwell's own e+
     for c in range(state.shape[1]):  # element by element: no broadcast check to compile
         next_state[r, c] = state[r, c]
+    next_state[r, LONGEST] = max(state[r, LONGEST], length)  # proves which laws a run never read
     out[r, OUT_LENGTH], out[r, OUT_ELONGATION], out[r, OUT_RATE] = length, e, rate
     out[r, OUT_STRAIN], out[r, OUT_DAMPER] = e / f_par[r, SLACK], e_d
     for c_out, c_state in ((OUT_RUPTURED, RUPTURED), (OUT_RUPTURE_TIME, RUPTURE_TIME),
@@ -276,6 +279,28 @@ def _elongation_table(law, slack):
     return (x * slack if in_strain else x), y
 
 
+def belt_parameters(belt):
+    """``(law, spring, values)`` of one ligament or muscle of the model file: the (elongation
+    [m], force [N]) tables of its law and of its Maxwell spring (None without one), and its
+    ``f_par`` values by column (all but ``GROUP_FAILURE``)."""
+    slack = float(belt.slack_length.si)
+    values = {SLACK: slack, DAMPING: 0.0 if belt.damping is None else belt.damping.si,
+              FAILURE: getattr(belt.failure_force, "si", np.inf),  # None: never
+              MAXWELL_SLACK: slack, MAXWELL_K: 0.0, MAXWELL_DAMPING: 0.0}
+    spring = None
+    if belt.maxwell is not None:
+        if belt.maxwell.slack_length is not None:
+            values[MAXWELL_SLACK] = belt.maxwell.slack_length.si
+        # a spring law in strain is a strain of the branch's own slack length
+        x, y = spring = _elongation_table(belt.maxwell.spring, values[MAXWELL_SLACK])
+        linear = belt.maxwell.spring.kind.value == "linear"
+        # the whole slope of a linear spring; a nonlinear one recovers at its initial slope
+        values[MAXWELL_K] = ((y[-1] - y[0]) / (x[-1] - x[0]) if linear else
+                             (y[1] - y[0]) / (x[1] - x[0]))
+        values[MAXWELL_DAMPING] = belt.maxwell.damping.si
+    return _elongation_table(belt.law, slack), spring, values
+
+
 class BeltTable:
     """Parameter, state and output arrays of every ligament and muscle of a built model.
 
@@ -299,29 +324,19 @@ class BeltTable:
             path = belt.path()
             if len(path) > MAX_PATH_POINTS:
                 raise ValueError(f"{label}: {len(path)} path points, at most {MAX_PATH_POINTS}")
-            slack = float(belt.slack_length.si)
-            self.i_par[r, N_POINTS], self.i_par[r, SPRING_LINEAR] = len(path), 0
-            self.i_par[r, LAW] = pool.add(*_elongation_table(belt.law, slack))
+            law, spring, values = belt_parameters(belt)
+            self.i_par[r, N_POINTS] = len(path)
+            self.i_par[r, LAW] = pool.add(*law)
             for j, a in enumerate(path):
                 self.i_par[r, BODY0 + j] = built.body_ids[a.body]
                 self.points[r, j] = built.body_point(a.body, a.point.si)
-            self.f_par[r, SLACK] = slack
-            self.f_par[r, DAMPING] = 0.0 if belt.damping is None else belt.damping.si
-            self.f_par[r, FAILURE] = getattr(belt.failure_force, "si", np.inf)  # None: never
+            for column, value in values.items():
+                self.f_par[r, column] = value
             self.f_par[r, GROUP_FAILURE] = np.inf
-            self.f_par[r, MAXWELL_SLACK] = slack
-            if belt.maxwell is not None:
-                if belt.maxwell.slack_length is not None:
-                    self.f_par[r, MAXWELL_SLACK] = belt.maxwell.slack_length.si
-                # a spring law in strain is a strain of the branch's own slack length
-                x, y = _elongation_table(belt.maxwell.spring, self.f_par[r, MAXWELL_SLACK])
-                self.i_par[r, SPRING_LAW] = pool.add(x, y)
-                linear = belt.maxwell.spring.kind.value == "linear"
-                self.i_par[r, SPRING_LINEAR] = int(linear)
-                # the whole slope of a linear spring; a nonlinear one recovers at its initial slope
-                self.f_par[r, MAXWELL_K] = ((y[-1] - y[0]) / (x[-1] - x[0]) if linear else
-                                            (y[1] - y[0]) / (x[1] - x[0]))
-                self.f_par[r, MAXWELL_DAMPING] = belt.maxwell.damping.si
+            self.i_par[r, SPRING_LINEAR] = int(belt.maxwell is not None
+                                               and belt.maxwell.spring.kind.value == "linear")
+            if spring is not None:
+                self.i_par[r, SPRING_LAW] = pool.add(*spring)
             if label in members:
                 self.i_par[r, GROUP] = 0
                 self.f_par[r, GROUP_FAILURE] = model.achilles.failure_force.si

@@ -154,12 +154,15 @@ class ForceSystem:
 
     def relax_maxwell(self, data, dt: float) -> None:
         """Start every Maxwell element relaxed at the current pose (a leg long at rest): its
-        damper takes up the present elongation beyond the branch's slack."""
+        damper takes up the present elongation beyond the branch's slack (and the belt's
+        longest length so far counts this pose, whose length set the damper)."""
         self.evaluate(data, dt, with_energy=False)
-        elongation = np.maximum(self.belts.out[:, blt.OUT_LENGTH]
-                                - self.belts.f_par[:, blt.MAXWELL_SLACK], 0.0)
-        self.belts.state[:, blt.E_D] = elongation
-        self.belts.next_state[:, blt.E_D] = elongation
+        length = self.belts.out[:, blt.OUT_LENGTH]
+        elongation = np.maximum(length - self.belts.f_par[:, blt.MAXWELL_SLACK], 0.0)
+        longest = np.maximum(self.belts.state[:, blt.LONGEST], length)
+        for state in (self.belts.state, self.belts.next_state):
+            state[:, blt.E_D] = elongation
+            state[:, blt.LONGEST] = longest
 
     def hasten_creep(self, factor: float) -> None:
         """Run the leg's slow creep ``factor`` times faster from now on (1 restores the model's
@@ -176,6 +179,14 @@ class ForceSystem:
                 self._creep_rates[name] = table.f_par[:, columns].copy()
             original = self._creep_rates[name]
             table.f_par[:, columns] = original / factor if divide else original * factor
+
+    def set_parameter(self, attribute: str, row: int, column: int, value: float) -> None:
+        """Set one ``f_par`` value of table ``attribute`` (``"belts"``), as the model's value
+        too where ``hasten_creep`` keeps one to restore."""
+        getattr(self, attribute).f_par[row, column] = value
+        for name, columns, _ in CREEP_RATES:
+            if name == attribute and column in columns and name in self._creep_rates:
+                self._creep_rates[name][row, columns.index(column)] = value
 
     def commit(self):
         """Accept the trial states of every family."""

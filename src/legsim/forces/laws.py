@@ -90,16 +90,7 @@ class LawPool:
 
     def add(self, x, y) -> int:
         """Add a table (strictly increasing ``x``, at least two points); returns its index."""
-        x = np.asarray(x, dtype=float)
-        y = np.asarray(y, dtype=float)
-        if x.ndim != 1 or x.shape != y.shape or x.size < 2 or x.size > TABLE_POINTS_MAX:
-            raise ValueError(f"a law table needs 2..{TABLE_POINTS_MAX} (x, y) points of equal "
-                             "count")
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-            raise ValueError("a law table must be finite")
-        if np.any(np.diff(x) <= 0):
-            raise ValueError("a law table's x values must increase strictly")
-        self._tables.append((x, y))
+        self._tables.append(_checked(x, y))
         return len(self._tables) - 1
 
     def arrays(self):
@@ -111,9 +102,34 @@ class LawPool:
         law_n = np.full(count, 2, dtype=np.int64)
         law_x[:, 1] = 1.0  # a harmless zero law in an empty pool
         for k, (x, y) in enumerate(self._tables):
-            n = x.size
-            law_x[k, :n], law_y[k, :n], law_n[k] = x, y, n
-            law_x[k, n:TABLE_POINTS_MAX], law_y[k, n:TABLE_POINTS_MAX] = x[-1], y[-1]
-            nodes = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(x))])
-            law_y[k, TABLE_POINTS_MAX:TABLE_POINTS_MAX + n] = nodes
+            _pack(law_x, law_y, law_n, k, x, y)
         return law_x, law_y, law_n
+
+    def replace(self, k: int, x, y, arrays) -> None:
+        """Put another table in row ``k``, here and in ``arrays`` (``law_x, law_y, law_n`` as
+        :meth:`arrays` gave them): row ``k`` as :meth:`arrays` would now pack it."""
+        self._tables[k] = _checked(x, y)
+        _pack(*arrays, k, *self._tables[k])
+
+
+def _checked(x, y):
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.ndim != 1 or x.shape != y.shape or x.size < 2 or x.size > TABLE_POINTS_MAX:
+        raise ValueError(f"a law table needs 2..{TABLE_POINTS_MAX} (x, y) points of equal count")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise ValueError("a law table must be finite")
+    if np.any(np.diff(x) <= 0):
+        raise ValueError("a law table's x values must increase strictly")
+    return x, y
+
+
+def _pack(law_x, law_y, law_n, k, x, y):
+    """Row ``k`` of the pool's arrays from table (x, y); the node integrals are sums from the
+    table's first node on (cumsum: sequential, so a node's sum holds only the nodes before it)."""
+    n = x.size
+    law_x[k, :n], law_y[k, :n], law_n[k] = x, y, n
+    law_x[k, n:TABLE_POINTS_MAX], law_y[k, n:TABLE_POINTS_MAX] = x[-1], y[-1]
+    nodes = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(x))])
+    law_y[k, TABLE_POINTS_MAX:TABLE_POINTS_MAX + n] = nodes
+    law_y[k, TABLE_POINTS_MAX + n:] = 0.0

@@ -216,6 +216,14 @@ def restraint_forces(dt, qpos, qvel, law_x, law_y, law_n, i_par, f_par, state, n
     return 0
 
 
+def loading_table(joint, dof_name: str, restraint):
+    """The (q - q0, elastic moment or force) table of a restraint's loading law: over +-90 deg
+    for a rotation, +-0.1 m for a slide (SI), extrapolated beyond."""
+    linear = joint.kind.is_linear(dof_name)
+    span = (-0.1, 0.1) if linear else (-math.pi / 2, math.pi / 2)
+    return restraint.loading.table(*span)
+
+
 class RestraintTable:
     """Parameter, state and output arrays of all restraints of a built model."""
 
@@ -226,9 +234,7 @@ class RestraintTable:
         rows_i, rows_f, self.names, engage = [], [], [], []
         for name, joint in built.model.joints.items():
             for dof_name, r in joint.restraints.items():
-                linear = joint.kind.is_linear(dof_name)
-                span = (-0.1, 0.1) if linear else (-math.pi / 2, math.pi / 2)
-                law = pool.add(*r.loading.table(*span))
+                law = pool.add(*loading_table(joint, dof_name, r))
                 if joint.kind.value == "ball":
                     dof = built.ball_joints[name]
                     kind, comp = CARDAN, int(dof_name[-1]) - 1

@@ -13,11 +13,29 @@ it for every step, not only for the recorded samples:
   ``k_b > 0`` and the penetration exceeds t_b. The contact's committed hysteresis peak (state
   ``PEAK_X``) is its deepest penetration over every step so far: a contact whose peak did not
   pass t_b (or had no bone spring) is the same with any bottoming whose t_b is at least the peak;
-* a contact's ``damping`` is read only while it penetrates: one whose peak is 0 never did.
+* a contact's ``damping`` is read only while it penetrates: one whose peak is 0 never did;
+* a belt that stayed slack: its law (``law.*``), its ``damping``, its Maxwell spring
+  (``maxwell.spring.*``), damper (``maxwell.damping``) and the branch's ``maxwell.slack_length``
+  are read only where e = L - L0 > 0 or e+ = max(L - L0m, 0) exceeds the damper's e_d, and
+  e_d starts at the e+ of the pose the leg was placed in and, with e+ = 0, stays exactly 0
+  (``_damper_step`` returns 0 + 0 exp(...)). The belt state ``LONGEST`` is the longest L of
+  every step and of that pose: where it is at most L0 and L0m, of the earlier model and of the
+  new one, the belt never acted (tension 0, nothing stored or dissipated) and the run is the
+  same. Its slack L0 itself is not among these: the elongation L - L0 is a channel;
+* the positive side of a restraint's exponential law with a negative side of its own (``A``,
+  ``B`` beside ``A_negative``, ``B_negative``), where the restraint's peak positive excursion
+  (state ``POS_X``) is 0: the law is tabulated on a fixed grid with a node at 0 (value 0 for any
+  A, B); a negative excursion reads only nodes at or below 0, and the energy's node integrals
+  are sums from the table's negative end, so theirs hold only the negative side. The negative
+  side's values are not reusable the other way round: the positive side's energies read sums
+  that run through the negative side, and they would change in their last bits.
 
 Any other difference, or one of these without its proof, means the run is computed again.
 :func:`reach` reads what a run reached; :func:`unused_differences` says whether two models
-differ only in such values, and :func:`retarget` sets them in a copy of an engine.
+differ only in such values, and :func:`retarget` sets them in a copy of an engine. A
+positioning whose footplate pitch is solved (:func:`legsim.scenario.run.prepare`) is the last of
+several; what the others reached is not kept, so such a run is never reused (the worker's
+check).
 """
 
 from __future__ import annotations
@@ -30,6 +48,8 @@ import numpy as np
 
 from legsim.forces import belt as blt
 from legsim.forces import contact as cnt
+from legsim.forces import restraint as rst
+from legsim.model.laws import LawKind
 
 #: the model's contact sections and the force tables (``ForceSystem`` attributes) they fill
 CONTACT_TABLES = {"plane_contacts": "plane_contacts", "ellipsoid_contacts": "ellipsoid_contacts"}
@@ -44,7 +64,10 @@ class Reach:
     for any force at least this); ``group_failure`` [N] that of the tendon group (inf: none);
     ``ruptured``: belt rows that ruptured (a member's rupture covers its group);
     ``peak`` [m]: per contact table, each row's deepest penetration; ``bottomed``: rows whose
-    bone spring acted; ``rows``: the row of each ``(table attribute, element name)``.
+    bone spring acted; ``rows``: the row of each ``(table attribute, element name)``;
+    ``longest`` [m] and ``damper`` [m]: per belt row, the longest path length (state
+    ``LONGEST``) and the Maxwell damper's elongation now; ``positive`` [rad or m]: per
+    restraint row, its peak positive excursion (state ``POS_X``).
     """
 
     rows: dict
@@ -53,12 +76,16 @@ class Reach:
     ruptured: np.ndarray
     peak: dict
     bottomed: dict
+    longest: np.ndarray
+    damper: np.ndarray
+    positive: np.ndarray
 
 
 def reach(engine) -> Reach:
     """What the engine's run has reached so far (its committed state and parameters)."""
     belts = engine.forces.belts
-    rows = {(attribute, name): row for attribute in ("belts", *CONTACT_TABLES.values())
+    rows = {(attribute, name): row for attribute in ("belts", "restraints",
+                                                     *CONTACT_TABLES.values())
             for row, name in enumerate(getattr(engine.forces, attribute).names)}
     peak, bottomed = {}, {}
     for table_name in CONTACT_TABLES.values():
@@ -69,7 +96,10 @@ def reach(engine) -> Reach:
                                    > table.f_par[:, cnt.TISSUE_THICKNESS]))
     return Reach(rows=rows, failure=belts.f_par[:, blt.FAILURE].copy(),
                  group_failure=belts.f_par[:, blt.GROUP_FAILURE].copy(),
-                 ruptured=belts.state[:, blt.RUPTURED] != 0.0, peak=peak, bottomed=bottomed)
+                 ruptured=belts.state[:, blt.RUPTURED] != 0.0, peak=peak, bottomed=bottomed,
+                 longest=belts.state[:, blt.LONGEST].copy(),
+                 damper=belts.state[:, blt.E_D].copy(),
+                 positive=engine.forces.restraints.state[:, rst.POS_X].copy())
 
 
 def differences(old, new, path=()):
@@ -86,7 +116,9 @@ def differences(old, new, path=()):
 
 
 def unused_differences(run: Reach, old, new, old_data: dict, new_data: dict):
-    """The settings ``(table attribute, row, column, value)`` that turn an engine of model
+    """The settings ``(table attribute, array, row, column, value)`` (array ``"f_par"``,
+    ``"i_par"``, or ``"law"``: the law table ``value`` for the law row ``i_par[row, column]``)
+    that turn an engine of model
     ``old`` into one of model ``new`` (both validated, with ``old_data`` and ``new_data`` their
     content as nested dicts) for a run that reached ``run``, when the two differ only in values
     that run never used; None otherwise (the run is to be computed again)."""
@@ -110,7 +142,9 @@ def _unused(run: Reach, path: tuple, old, new):
         force = getattr(belt.failure_force, "si", np.inf)
         if run.ruptured[row] or not force >= run.failure[row]:
             return None
-        return [("belts", row, blt.FAILURE, force)]
+        return [("belts", "f_par", row, blt.FAILURE, force)]
+    if section in ("ligaments", "muscles") and len(path) >= 3:
+        return _unused_belt(run, section, path[1], path[2:], old, new)
     if section == "achilles" and len(path) >= 2 and path[1] == "failure_force":
         if old.achilles is None or new.achilles is None:
             return None
@@ -120,7 +154,10 @@ def _unused(run: Reach, path: tuple, old, new):
         force = new.achilles.failure_force.si
         if any(run.ruptured[r] or not force >= run.group_failure[r] for r in rows):
             return None
-        return [("belts", r, blt.GROUP_FAILURE, force) for r in rows]
+        return [("belts", "f_par", r, blt.GROUP_FAILURE, force) for r in rows]
+    if section == "joints" and len(path) == 6 and path[2] == "restraints" \
+            and path[4] == "loading" and path[5] in ("A", "B"):
+        return _unused_restraint_side(run, path[1], path[3], old, new)
     if section in CONTACT_TABLES and len(path) >= 4 and path[2] == "characteristic":
         return _unused_contact(run, CONTACT_TABLES[section], path[1], path[3],
                                getattr(old, section), getattr(new, section))
@@ -139,11 +176,61 @@ def _unused_contact(run: Reach, table: str, name: str, key: str, old, new):
         thickness, bone = values[cnt.TISSUE_THICKNESS], values[cnt.BONE_STIFFNESS]
         if run.bottomed[table][row] or (bone > 0.0 and not peak <= thickness):
             return None
-        return [(table, row, cnt.TISSUE_THICKNESS, thickness),
-                (table, row, cnt.BONE_STIFFNESS, bone)]
+        return [(table, "f_par", row, cnt.TISSUE_THICKNESS, thickness),
+                (table, "f_par", row, cnt.BONE_STIFFNESS, bone)]
     if key == "damping" and peak == 0.0:
-        return [(table, row, cnt.DAMPING, values[cnt.DAMPING])]
+        return [(table, "f_par", row, cnt.DAMPING, values[cnt.DAMPING])]
     return None
+
+
+#: what of a belt a run never read while the belt stayed slack (paths below the belt's key)
+BELT_UNUSED = (("law",), ("damping",), ("maxwell", "spring"), ("maxwell", "damping"),
+               ("maxwell", "slack_length"))
+
+
+def _slacks(belt) -> tuple[float, float]:
+    """(L0, L0m) [m] of a belt of the model file."""
+    slack = float(belt.slack_length.si)
+    branch = belt.maxwell.slack_length if belt.maxwell is not None else None
+    return slack, (slack if branch is None else float(branch.si))
+
+
+def _unused_belt(run: Reach, section: str, name: str, rest: tuple, old, new):
+    if not any(rest[:len(p)] == p for p in BELT_UNUSED):
+        return None
+    row = run.rows.get(("belts", f"{section[:-1]}_{name}"))
+    before, after = getattr(old, section).get(name), getattr(new, section).get(name)
+    if row is None or before is None or after is None or run.ruptured[row]:
+        return None
+    if (before.maxwell is None) != (after.maxwell is None) or run.damper[row] != 0.0:
+        return None
+    longest = run.longest[row]
+    if not all(longest <= slack for belt in (before, after) for slack in _slacks(belt)):
+        return None
+    law, spring, values = blt.belt_parameters(after)
+    settings = [("belts", "f_par", row, c, values[c])
+                for c in (blt.DAMPING, blt.MAXWELL_DAMPING, blt.MAXWELL_K, blt.MAXWELL_SLACK)]
+    settings.append(("belts", "law", row, blt.LAW, law))
+    if spring is not None:
+        linear = int(after.maxwell.spring.kind.value == "linear")
+        settings += [("belts", "i_par", row, blt.SPRING_LINEAR, linear),
+                     ("belts", "law", row, blt.SPRING_LAW, spring)]
+    return settings
+
+
+def _unused_restraint_side(run: Reach, joint: str, dof: str, old, new):
+    row = run.rows.get(("restraints", f"{joint}_{dof}"))
+    if row is None or joint not in old.joints or joint not in new.joints:
+        return None
+    before = old.joints[joint].restraints.get(dof)
+    after = new.joints[joint].restraints.get(dof)
+    if before is None or after is None or run.positive[row] != 0.0:
+        return None
+    for law in (before.loading, after.loading):
+        if law.kind is not LawKind.EXPONENTIAL or law.A_negative is None or law.B_negative is None:
+            return None
+    return [("restraints", "law", row, rst.LAW,
+             rst.loading_table(new.joints[joint], dof, after))]
 
 
 def retarget(engine, settings, model):
@@ -151,7 +238,15 @@ def retarget(engine, settings, model):
     ``model`` as its built model's (the model whose values it now holds); ``engine`` is left as
     it was."""
     twin = copy.deepcopy(engine)
-    for attribute, row, column, value in settings:
-        getattr(twin.forces, attribute).f_par[row, column] = value
+    forces = twin.forces
+    for attribute, array, row, column, value in settings:
+        table = getattr(forces, attribute)
+        if array == "law":
+            forces.pool.replace(int(table.i_par[row, column]), *value,
+                                (forces.law_x, forces.law_y, forces.law_n))
+        elif array == "i_par":
+            table.i_par[row, column] = value
+        else:
+            forces.set_parameter(attribute, row, column, value)
     twin.built = dataclasses.replace(twin.built, model=model)
     return twin

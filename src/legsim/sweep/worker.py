@@ -8,7 +8,8 @@ A worker process keeps caches, so a sweep pays for each only once per worker:
   run's cost (0.7 s simulated before t = 0). The result is bit for bit that of a full run;
 * reuse where a point's model differs from a kept one's only in values its run never used
   (:mod:`legsim.scenario.reuse`: a failure force no belt reached, a bottoming no pad reached, a
-  contact's damping where it never touched): the kept positioning, retargeted to the new
+  contact's damping where it never touched, the law, damping and Maxwell element of a belt that
+  stayed slack, the positive side of a restraint's law it never reached): the kept positioning, retargeted to the new
   values, or, when the whole earlier run never used them, that run's channels, judged again
   on the new model. Bit for bit what a fresh run gives. A study's consecutive points (a Morris
   trajectory changes one value at a time) come to one worker together (:func:`run_points`).
@@ -93,8 +94,11 @@ def _judged(model, scenario):
 
 
 def _unused(kept: Kept, model, rest: dict, judged, data: dict):
-    """The settings that turn ``kept`` into a run on ``judged`` (None: not provably)."""
+    """The settings that turn ``kept`` into a run on ``judged`` (None: not provably). Not for
+    a footplate pitch solved by several positionings (only the last one's reach is known)."""
     if kept.model is not model or kept.rest != rest:
+        return None
+    if (rest.get("footplate") or {"rotation_y_deg": 0.0}).get("rotation_y_deg") is None:
         return None
     return reuse.unused_differences(kept.reached, kept.judged, judged, kept.data, data)
 
