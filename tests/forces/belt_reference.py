@@ -109,6 +109,7 @@ def reference_belt_forces(time, dt, mj, data, law_x, law_y, law_n, i_par, f_par,
         if tension < 0.0:
             damping, tension = -(elastic + maxwell), 0.0
         stored_all[r] = stored
+        nxt[r, B.HIGHEST] = max(state[r, B.HIGHEST], tension)
         if tension > f_par[r, B.FAILURE]:
             _rupture(time, tension, stored, r, state, nxt, out)
             continue
@@ -119,6 +120,7 @@ def reference_belt_forces(time, dt, mj, data, law_x, law_y, law_n, i_par, f_par,
     for g in np.unique(i_par[:, B.GROUP][i_par[:, B.GROUP] >= 0]):
         members = np.flatnonzero(i_par[:, B.GROUP] == g)
         resultant = np.linalg.norm(out[members, B.OUT_FX:B.OUT_FZ + 1].sum(axis=0))
+        nxt[members, B.GROUP_HIGHEST] = np.maximum(state[members, B.GROUP_HIGHEST], resultant)
         if resultant > f_par[members[0], B.GROUP_FAILURE]:
             for r in members:
                 if not nxt[r, B.RUPTURED]:

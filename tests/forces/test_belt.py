@@ -378,6 +378,8 @@ def test_kernel_matches_the_numpy_reference_on_random_states(variant):
             table.state[:, B.DISSIPATED] = rng.uniform(0.0, 1.0, rows)
             table.state[:, B.RUPTURED] = rng.random(rows) < 0.1
             table.state[:, B.LONGEST] = rng.uniform(0.0, 0.5, rows)  # [m]: below or above L
+            table.state[:, B.HIGHEST] = rng.uniform(0.0, 300.0, rows)  # [N]: ... or tension
+            table.state[:, B.GROUP_HIGHEST] = rng.uniform(0.0, 3000.0) * in_group
             table.f_par[:, B.FAILURE] = base_failures[:, 0] * rng.uniform(0.05, 2.0, rows)
             table.f_par[:, B.GROUP_FAILURE] = base_failures[:, 1] * rng.uniform(0.05, 1.2)
             time = rng.uniform(-0.7, 0.1)
@@ -526,10 +528,12 @@ def test_energy_balance_of_a_released_foot(rig):
     assert drift < 3e-3 * stored0
 
 
-def test_the_longest_length_state_is_the_longest_length_of_every_step(model):
-    """The state ``LONGEST`` after a run is the largest path length of every step taken and of
-    the pose the Maxwell elements were relaxed at (a foot swinging free, hip and knee locked):
-    the compiled loop's against the lengths a plain loop's steps evaluated, one by one."""
+def test_the_longest_length_and_highest_tension_states_are_those_of_every_step(model):
+    """The states ``LONGEST``, ``HIGHEST`` and ``GROUP_HIGHEST`` after a run are the largest
+    path length of every step taken and of the pose the Maxwell elements were relaxed at, the
+    highest tension and the highest resultant of the Achilles' members (a foot swinging free,
+    hip and knee locked): the compiled loop's against what a plain loop's steps evaluated, one
+    by one."""
     from legsim.engine.step import Engine
 
     engine = Engine(build(model))
@@ -543,12 +547,24 @@ def test_the_longest_length_state_is_the_longest_length_of_every_step(model):
     np.testing.assert_array_equal(belts.state[:, B.LONGEST], longest)
     plain, compiled = copy.deepcopy(engine), copy.deepcopy(engine)
     plain.compiled = False
+    members = plain.forces.belts.i_par[:, B.GROUP] == 0
+    highest, resultant = np.zeros(len(longest)), 0.0
     steps = 3000
     for _ in range(steps):
         plain.advance(plain.dt)
-        longest = np.maximum(longest, plain.forces.belts.out[:, B.OUT_LENGTH])
+        out = plain.forces.belts.out
+        longest = np.maximum(longest, out[:, B.OUT_LENGTH])
+        highest = np.maximum(highest, out[:, B.OUT_TENSION])
+        resultant = max(resultant, float(np.linalg.norm(out[members, B.OUT_FX:B.OUT_FZ + 1]
+                                                        .sum(axis=0))))
         np.testing.assert_array_equal(plain.forces.belts.state[:, B.LONGEST], longest)
+        np.testing.assert_array_equal(plain.forces.belts.state[:, B.HIGHEST], highest)
     compiled.advance(steps * compiled.dt)
-    np.testing.assert_array_equal(compiled.forces.belts.state[:, B.LONGEST], longest)
+    state = compiled.forces.belts.state
+    np.testing.assert_array_equal(state[:, B.LONGEST], longest)
+    np.testing.assert_array_equal(state[:, B.HIGHEST], highest)
+    assert np.count_nonzero(highest) >= 5 and np.all(highest[members] > 0.0)
+    assert np.all(state[~members, B.GROUP_HIGHEST] == 0.0)
+    np.testing.assert_allclose(state[members, B.GROUP_HIGHEST], resultant, rtol=1e-14)
     start, end = engine.forces.belts.out[:, B.OUT_LENGTH], plain.forces.belts.out[:, B.OUT_LENGTH]
     assert np.any((longest > start) & (longest > end))  # a longest length between start and end

@@ -102,16 +102,20 @@ def _same_channels(a, b) -> None:
 
 def _seeded_unused(rng, model, reached) -> dict:
     """Values the positioning never used, drawn over what the schema accepts: failure forces
-    at or above those it ran with, bottoming past every pad's deepest penetration, damping of
-    the contacts that never touched."""
+    from the highest tension a belt carried (below the force it ran with, too) to 3 times that
+    force, bottoming past every pad's deepest penetration, damping of the contacts that never
+    touched."""
     rows = reached.rows
     overrides = {}
     for name in model.ligaments:
         if rng.random() < 0.5:
-            floor = reached.failure[rows[("belts", f"ligament_{name}")]]
-            overrides[f"ligaments.{name}.failure_force"] = float(floor * rng.uniform(1.0, 3.0))
-    overrides["achilles.failure_force"] = float(model.achilles.failure_force.si
-                                                * rng.uniform(1.0, 2.0))
+            row = rows[("belts", f"ligament_{name}")]
+            highest = max(reached.highest[row], 1.0)
+            overrides[f"ligaments.{name}.failure_force"] = float(
+                rng.uniform(highest, 3.0 * reached.failure[row]))
+    soleus = rows[("belts", "muscle_soleus")]
+    overrides["achilles.failure_force"] = float(rng.uniform(
+        reached.group_highest[soleus], 2.0 * model.achilles.failure_force.si))
     for section in ("plane_contacts", "ellipsoid_contacts"):
         table = reuse.CONTACT_TABLES[section]
         for name, contact in getattr(model, section).items():
@@ -152,15 +156,16 @@ def test_a_positioning_retargeted_to_unused_values_gives_the_fresh_run_bit_for_b
 
 
 def test_values_the_positioning_did_use_are_positioned_again(model, positioned):
-    """A failure force below what a belt carried, a tissue thickness below a pad's deepest
-    penetration, the damping of a contact that touched, any other value: not reusable; and
-    each does change the run (the check is not vacuous)."""
+    """A failure force below the highest tension a belt carried, a tissue thickness below a
+    pad's deepest penetration, the damping of a contact that touched, any other value: not
+    reusable; and each does change the run (the check is not vacuous)."""
     _, prepared, reached = positioned
     rows = reached.rows
     tension = prepared.engine.stacked("belt")[:, rows[("belts", "ligament_pitfl")],
                                               blt.OUT_TENSION]
     peak_mt1 = reached.peak["plane_contacts"][rows[("plane_contacts", "mt1")]]
-    lower = float(reached.failure[rows[("belts", "ligament_ptfl")]] * 0.9)
+    lower = float(reached.highest[rows[("belts", "ligament_ptfl")]] * 0.9)
+    assert tension.max() <= reached.highest[rows[("belts", "ligament_pitfl")]]
     assert _settings(model, positioned, {"ligaments.ptfl.failure_force": lower}) is None
     assert _settings(model, positioned, {"muscles.soleus.law.A": 50.0}) is None
     assert _settings(model, positioned,

@@ -20,13 +20,14 @@ POINTS = [
     ((700.0, 11.0, 66.21, 23.72, 1.5), "fresh"),
     ((800.0, 11.0, 66.21, 23.72, 1.5), "run"),   # a higher failure force than any tension reached
     ((800.0, 14.0, 66.21, 23.72, 1.5), "run"),   # a thicker pad than the deepest compression
-    ((500.0, 14.0, 66.21, 23.72, 1.5), "fresh"),  # below the force the kept runs were proven for
+    ((500.0, 14.0, 66.21, 23.72, 1.5), "run"),   # lower, still above the highest tension
     ((500.0, 14.0, 50.0, 23.72, 1.5), "fresh"),  # a law the run used
     ((500.0, 1.0, 50.0, 23.72, 1.5), "fresh"),   # a pad thinner than the compression: bottoms out
-    ((80.0, 14.0, 66.21, 23.72, 1.5), "fresh"),  # the ligament ruptures in the impact ...
-    ((90.0, 14.0, 66.21, 23.72, 1.5), "positioning"),  # ... not in the positioning: reused
+    ((80.0, 14.0, 66.21, 23.72, 1.5), "positioning"),  # ruptures in the impact, not before
+    ((90.0, 14.0, 66.21, 23.72, 1.5), "positioning"),  # the kept run ruptured: its positioning
     ((90.0, 14.0, 66.21, 40.0, 1.5), "run"),     # the law of a ligament that stayed slack
     ((90.0, 14.0, 66.21, 40.0, 2.5), "run"),     # the ankle's plantarflexion side: not reached
+    ((10.0, 14.0, 66.21, 40.0, 2.5), "fresh"),   # below the positioning's highest tension
 ]
 
 
@@ -62,7 +63,7 @@ def test_reused_runs_and_positionings_give_the_fresh_rows(monkeypatch):
             continue
         steps.append(label)
     assert steps == [expected for _, expected in POINTS]
-    assert rows[-2]["status"] == "ok" and rows[-2]["first_injury"] != rows[0]["first_injury"]
+    assert rows[6]["status"] == "ok" and rows[6]["first_injury"] != rows[0]["first_injury"]
 
     worker.warm()  # the same points, each run afresh
     monkeypatch.setattr(worker.reuse, "unused_differences", lambda *a: None)

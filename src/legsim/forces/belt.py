@@ -59,7 +59,9 @@ STATE = Columns("state", ("E_D", 1, "m", "damper elongation e_d"),
                 ("DISSIPATED", 1, "J", "dissipated so far"),
                 ("RUPTURED", 1, "1", "1.0 once ruptured"), ("RUPTURE_TIME", 1, "s", "when"),
                 ("RUPTURE_FORCE", 1, "N", "own tension, or the group's resultant, then"),
-                ("LONGEST", 1, "m", "longest L of any step and of the relaxed pose"))
+                ("LONGEST", 1, "m", "longest L of any step and of the relaxed pose"),
+                ("HIGHEST", 1, "N", "highest tension of any step (against its failure force)"),
+                ("GROUP_HIGHEST", 1, "N", "highest resultant of its tendon group (0: none)"))
 OUT = Columns("out", ("TENSION", 1, "N", "total tension, >= 0"),
               ("BELT", 1, "N", "belt part (law + damping)"), ("MAXWELL", 1, "N", "Maxwell part"),
               ("LENGTH", 1, "m", "path length L"),
@@ -79,9 +81,9 @@ SLACK, DAMPING, MAXWELL_DAMPING, MAXWELL_K, FAILURE, GROUP_FAILURE, MAXWELL_SLAC
     F_PAR.SLACK, F_PAR.DAMPING, F_PAR.MAXWELL_DAMPING, F_PAR.MAXWELL_K, F_PAR.FAILURE,
     F_PAR.GROUP_FAILURE, F_PAR.MAXWELL_SLACK)
 F_SIZE = F_PAR.size
-E_D, DISSIPATED, RUPTURED, RUPTURE_TIME, RUPTURE_FORCE, LONGEST = (
+E_D, DISSIPATED, RUPTURED, RUPTURE_TIME, RUPTURE_FORCE, LONGEST, HIGHEST, GROUP_HIGHEST = (
     STATE.E_D, STATE.DISSIPATED, STATE.RUPTURED, STATE.RUPTURE_TIME, STATE.RUPTURE_FORCE,
-    STATE.LONGEST)
+    STATE.LONGEST, STATE.HIGHEST, STATE.GROUP_HIGHEST)
 STATE_SIZE = STATE.size
 (OUT_TENSION, OUT_BELT, OUT_MAXWELL, OUT_LENGTH, OUT_ELONGATION, OUT_RATE, OUT_STRAIN,
  OUT_DAMPER, OUT_STORED, OUT_DISSIPATED, OUT_RUPTURED, OUT_RUPTURE_TIME, OUT_RUPTURE_FORCE,
@@ -186,6 +188,7 @@ def _evaluate_row(time, dt, with_energy, xpos, xmat, cvel, subtree_com, rootid, 
     tension = elastic + damping + maxwell
     if tension < 0.0:  # damping may slacken the belt, never push
         damping, tension = -(elastic + maxwell), 0.0
+    next_state[r, HIGHEST] = max(state[r, HIGHEST], tension)  # the tension failure is read with
     if tension > f_par[r, FAILURE]:
         released = _stored_energy(law_x, law_y, law_n, i_par, r, e, e_plus - e_d)
         _rupture(time, tension, released, r, state, next_state, out)
@@ -213,6 +216,8 @@ def _rupture_groups(time, law_x, law_y, law_n, i_par, f_par, state, next_state, 
                 failure = f_par[q, GROUP_FAILURE]
         resultant = math.sqrt(fx * fx + fy * fy + fz * fz)
         for q in range(n):
+            if i_par[q, GROUP] == g:
+                next_state[q, GROUP_HIGHEST] = max(state[q, GROUP_HIGHEST], resultant)
             if resultant > failure and i_par[q, GROUP] == g and next_state[q, RUPTURED] == 0.0:
                 e, length = out[q, OUT_ELONGATION], out[q, OUT_LENGTH]
                 stretch = max(length - f_par[q, MAXWELL_SLACK], 0.0) - state[q, E_D]

@@ -7,8 +7,9 @@ it for every step, not only for the recorded samples:
 
 * a belt's failure force (``ligaments.<name>.failure_force``, ``muscles.<name>.failure_force``;
   ``achilles.failure_force`` for its tendon group) is read only in ``tension > failure`` at each
-  step. A belt that did not rupture had ``tension <= F`` at every step, so the run is the run of
-  any failure force ``>= F``; not of a lower one (the tension between samples is unknown);
+  step (the group's resultant, for the group's). The belt state ``HIGHEST`` is the highest
+  tension of every step (``GROUP_HIGHEST`` the group's resultant): a belt that did not rupture
+  is the same with any failure force at least that;
 * a contact's bottoming (``tissue_thickness`` t_b, ``bone_stiffness`` k_b) is read only where
   ``k_b > 0`` and the penetration exceeds t_b. The contact's committed hysteresis peak (state
   ``PEAK_X``) is its deepest penetration over every step so far: a contact whose peak did not
@@ -60,9 +61,11 @@ _MISSING = object()
 class Reach:
     """What a run reached, read from its engine (see the module docstring).
 
-    ``failure`` [N]: per belt row, the failure force the run was computed with (its proof holds
-    for any force at least this); ``group_failure`` [N] that of the tendon group (inf: none);
-    ``ruptured``: belt rows that ruptured (a member's rupture covers its group);
+    ``failure`` [N]: per belt row, the failure force the run was computed with;
+    ``group_failure`` [N] that of the tendon group (inf: none); ``highest`` and
+    ``group_highest`` [N]: the highest tension and group resultant of any step (the proof holds
+    for failure forces at least these); ``ruptured``: belt rows that ruptured (a member's
+    rupture covers its group);
     ``peak`` [m]: per contact table, each row's deepest penetration; ``bottomed``: rows whose
     bone spring acted; ``rows``: the row of each ``(table attribute, element name)``;
     ``longest`` [m] and ``damper`` [m]: per belt row, the longest path length (state
@@ -73,6 +76,8 @@ class Reach:
     rows: dict
     failure: np.ndarray
     group_failure: np.ndarray
+    highest: np.ndarray
+    group_highest: np.ndarray
     ruptured: np.ndarray
     peak: dict
     bottomed: dict
@@ -96,6 +101,8 @@ def reach(engine) -> Reach:
                                    > table.f_par[:, cnt.TISSUE_THICKNESS]))
     return Reach(rows=rows, failure=belts.f_par[:, blt.FAILURE].copy(),
                  group_failure=belts.f_par[:, blt.GROUP_FAILURE].copy(),
+                 highest=belts.state[:, blt.HIGHEST].copy(),
+                 group_highest=belts.state[:, blt.GROUP_HIGHEST].copy(),
                  ruptured=belts.state[:, blt.RUPTURED] != 0.0, peak=peak, bottomed=bottomed,
                  longest=belts.state[:, blt.LONGEST].copy(),
                  damper=belts.state[:, blt.E_D].copy(),
@@ -140,7 +147,7 @@ def _unused(run: Reach, path: tuple, old, new):
         if row is None or belt is None or name not in getattr(old, section):
             return None
         force = getattr(belt.failure_force, "si", np.inf)
-        if run.ruptured[row] or not force >= run.failure[row]:
+        if run.ruptured[row] or not force >= run.highest[row]:
             return None
         return [("belts", "f_par", row, blt.FAILURE, force)]
     if section in ("ligaments", "muscles") and len(path) >= 3:
@@ -152,7 +159,7 @@ def _unused(run: Reach, path: tuple, old, new):
         if old.achilles.members != new.achilles.members or None in rows:
             return None
         force = new.achilles.failure_force.si
-        if any(run.ruptured[r] or not force >= run.group_failure[r] for r in rows):
+        if any(run.ruptured[r] or not force >= run.group_highest[r] for r in rows):
             return None
         return [("belts", "f_par", r, blt.GROUP_FAILURE, force) for r in rows]
     if section == "joints" and len(path) == 6 and path[2] == "restraints" \
