@@ -80,3 +80,29 @@ def test_chains_shorten_toward_the_end_of_a_sweep(left, workers, expected):
     from legsim.sweep.runner import chain_length
 
     assert chain_length(left, workers) == expected
+
+
+def test_a_solved_footplate_pitch_is_never_reused(model):
+    """A positioning whose pitch is solved is the last of several, and only its own reach is
+    kept: a value it never used may have changed another and so the pitch. Such a run is not
+    reused; the same difference is, with the pitch given."""
+    from legsim.engine.build import build
+    from legsim.engine.step import Engine
+    from legsim.scenario import reuse
+
+    reached = reuse.reach(Engine(build(model)))  # nothing reached: no tension, no contact
+    old, old_data = worker._judged(model, _scenario({}))
+    new, new_data = worker._judged(model, _scenario({"ligaments.atfl.failure_force": 400.0}))
+    for pitch, reusable in ((-6.236, True), (None, False)):
+        rest = {"footplate": {"rotation_y_deg": pitch}}
+        kept = worker.Kept(model, rest, None, old, old_data, None, reached)
+        settings = worker._unused(kept, model, rest, new, new_data)
+        assert (settings is not None) == reusable, pitch
+
+
+def _scenario(overrides):
+    from legsim.scenario.schema import scenario_from_dict
+
+    data = builtin.load("low-force-dorsiflexed").model_dump(mode="json")
+    data["model_overrides"] = overrides
+    return scenario_from_dict(data, label="scenario")
