@@ -12,18 +12,22 @@ from legsim.sweep import worker
 
 PARAMETERS = ("model_overrides.ligaments.pitfl.failure_force",
               "model_overrides.plane_contacts.mt1.characteristic.bottoming.tissue_thickness",
-              "model_overrides.muscles.soleus.law.A")
-#: (pitfl failure force [N], mt1 tissue thickness [mm], soleus law A) of consecutive points,
-#: and what the worker may do for each given the points before it
+              "model_overrides.muscles.soleus.law.A", "model_overrides.ligaments.atfl.law.A",
+              "model_overrides.joints.ankle.restraints.rotation.loading.A")
+#: (pitfl failure force [N], mt1 tissue thickness [mm], soleus law A, atfl law A, ankle law A
+#: [N m]) of consecutive points, and what the worker may do for each given the points before it
 POINTS = [
-    ((700.0, 11.0, 66.21), "fresh"),
-    ((800.0, 11.0, 66.21), "run"),        # a higher failure force than any tension reached
-    ((800.0, 14.0, 66.21), "run"),        # a thicker pad than the deepest compression
-    ((500.0, 14.0, 66.21), "fresh"),      # below the force the kept runs were proven for
-    ((500.0, 14.0, 50.0), "fresh"),       # a law the run used
-    ((500.0, 1.0, 50.0), "fresh"),        # a pad thinner than the compression: bottoms out
-    ((80.0, 14.0, 66.21), "fresh"),       # the ligament ruptures in the impact ...
-    ((90.0, 14.0, 66.21), "positioning"),  # ... not in the positioning: that is reused
+    ((700.0, 11.0, 66.21, 23.72, 1.5), "fresh"),
+    ((800.0, 11.0, 66.21, 23.72, 1.5), "run"),   # a higher failure force than any tension reached
+    ((800.0, 14.0, 66.21, 23.72, 1.5), "run"),   # a thicker pad than the deepest compression
+    ((500.0, 14.0, 66.21, 23.72, 1.5), "run"),   # lower, still above the highest tension
+    ((500.0, 14.0, 50.0, 23.72, 1.5), "fresh"),  # a law the run used
+    ((500.0, 1.0, 50.0, 23.72, 1.5), "fresh"),   # a pad thinner than the compression: bottoms out
+    ((80.0, 14.0, 66.21, 23.72, 1.5), "positioning"),  # ruptures in the impact, not before
+    ((90.0, 14.0, 66.21, 23.72, 1.5), "positioning"),  # the kept run ruptured: its positioning
+    ((90.0, 14.0, 66.21, 40.0, 1.5), "run"),     # the law of a ligament that stayed slack
+    ((90.0, 14.0, 66.21, 40.0, 2.5), "run"),     # the ankle's plantarflexion side: not reached
+    ((10.0, 14.0, 66.21, 40.0, 2.5), "fresh"),   # below the positioning's highest tension
 ]
 
 
@@ -59,7 +63,7 @@ def test_reused_runs_and_positionings_give_the_fresh_rows(monkeypatch):
             continue
         steps.append(label)
     assert steps == [expected for _, expected in POINTS]
-    assert rows[-2]["status"] == "ok" and rows[-2]["first_injury"] != rows[0]["first_injury"]
+    assert rows[6]["status"] == "ok" and rows[6]["first_injury"] != rows[0]["first_injury"]
 
     worker.warm()  # the same points, each run afresh
     monkeypatch.setattr(worker.reuse, "unused_differences", lambda *a: None)
@@ -76,3 +80,29 @@ def test_chains_shorten_toward_the_end_of_a_sweep(left, workers, expected):
     from legsim.sweep.runner import chain_length
 
     assert chain_length(left, workers) == expected
+
+
+def test_a_solved_footplate_pitch_is_never_reused(model):
+    """A positioning whose pitch is solved is the last of several, and only its own reach is
+    kept: a value it never used may have changed another and so the pitch. Such a run is not
+    reused; the same difference is, with the pitch given."""
+    from legsim.engine.build import build
+    from legsim.engine.step import Engine
+    from legsim.scenario import reuse
+
+    reached = reuse.reach(Engine(build(model)))  # nothing reached: no tension, no contact
+    old, old_data = worker._judged(model, _scenario({}))
+    new, new_data = worker._judged(model, _scenario({"ligaments.atfl.failure_force": 400.0}))
+    for pitch, reusable in ((-6.236, True), (None, False)):
+        rest = {"footplate": {"rotation_y_deg": pitch}}
+        kept = worker.Kept(model, rest, None, old, old_data, None, reached)
+        settings = worker._unused(kept, model, rest, new, new_data)
+        assert (settings is not None) == reusable, pitch
+
+
+def _scenario(overrides):
+    from legsim.scenario.schema import scenario_from_dict
+
+    data = builtin.load("low-force-dorsiflexed").model_dump(mode="json")
+    data["model_overrides"] = overrides
+    return scenario_from_dict(data, label="scenario")
