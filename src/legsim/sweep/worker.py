@@ -11,8 +11,9 @@ A worker process keeps caches, so a sweep pays for each only once per worker:
   contact's damping where it never touched, the law, damping and Maxwell element of a belt that
   stayed slack, the positive side of a restraint's law it never reached): the kept
   positioning, retargeted to the new values, or, when the whole earlier run never used them,
-  that run's channels, judged again on the new model. Bit for bit what a fresh run gives. A study's consecutive points (a Morris
-  trajectory changes one value at a time) come to one worker together (:func:`run_points`).
+  that run's channels, judged again on the new model. Bit for bit what a fresh run gives. A
+  study's consecutive points (a Morris trajectory changes one value at a time) come to one
+  worker together (:func:`run_points`).
 
 A point that fails (a value the schema rejects, an unstable run) is returned as an error row,
 never raised, so the sweep goes on.
