@@ -306,11 +306,20 @@ def belt_parameters(belt):
     return _elongation_table(belt.law, slack), spring, values
 
 
+#: the model file's belt sections and the prefix of their rows' names
+BELT_SECTIONS = {"ligaments": "ligament", "muscles": "muscle"}
+
+
+def belt_name(section: str, name: str) -> str:
+    """The table row name of belt ``name`` of model section ``section`` (``"ligaments"``)."""
+    return f"{BELT_SECTIONS[section]}_{name}"
+
+
 class BeltTable:
     """Parameter, state and output arrays of every ligament and muscle of a built model.
 
-    Rows ``names`` are ``ligament_<name>``, then ``muscle_<name>``; ``points`` (n,
-    MAX_PATH_POINTS, 3): each path point in its body's frame [m].
+    Rows ``names`` are ``ligament_<name>``, then ``muscle_<name>`` (:func:`belt_name`);
+    ``points`` (n, MAX_PATH_POINTS, 3): each path point in its body's frame [m].
     """
 
     OUT_STORED_COLUMN = OUT_STORED
@@ -318,9 +327,10 @@ class BeltTable:
 
     def __init__(self, built, pool):
         model = built.model
-        rows = [(f"ligament_{n}", b) for n, b in model.ligaments.items()]
-        rows += [(f"muscle_{n}", b) for n, b in model.muscles.items()]
-        members = {f"muscle_{n}" for n in (model.achilles.members if model.achilles else [])}
+        rows = [(belt_name(section, n), b) for section in BELT_SECTIONS
+                for n, b in getattr(model, section).items()]
+        members = {belt_name("muscles", n)
+                   for n in (model.achilles.members if model.achilles else [])}
         self.names = [label for label, _ in rows]
         self.i_par = np.full((len(rows), I_SIZE), -1, dtype=np.int64)
         self.f_par = np.zeros((len(rows), F_SIZE))

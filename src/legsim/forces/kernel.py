@@ -150,8 +150,7 @@ class ForceSystem:
         first run, given the three with placeholder entries of the same type
         (:meth:`~legsim.forces.registry.Kernel.entry_points`)."""
         args = self.arguments(data)
-        if self._packed is None or (args is not self._packed[0]
-                                    and any(a is not b for a, b in zip(args, self._packed[0]))):
+        if self._packed is None or args is not self._packed[0]:  # bind keeps an unchanged tuple
             block, tuple_type = pack(args)
             address = block.ctypes.data
 

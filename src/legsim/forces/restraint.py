@@ -224,6 +224,11 @@ def loading_table(joint, dof_name: str, restraint):
     return restraint.loading.table(*span)
 
 
+def restraint_name(joint: str, dof_name: str) -> str:
+    """The table row name of joint ``joint``'s restraint of ``dof_name`` (``"ankle_rotation"``)."""
+    return f"{joint}_{dof_name}"
+
+
 class RestraintTable:
     """Parameter, state and output arrays of all restraints of a built model."""
 
@@ -247,7 +252,7 @@ class RestraintTable:
                                0.0 if r.unloading_slope is None else r.unloading_slope.si,
                                0.0 if r.elastic_limit is None else r.elastic_limit.si,
                                1.0 if r.engaged_from.value == "start" else 0.0))
-                self.names.append(f"{name}_{dof_name}")
+                self.names.append(restraint_name(name, dof_name))
                 engage.append(r.engaged_from.value)
         # a ball joint's rows must be consecutive and in component order
         order = sorted(range(len(rows_i)), key=lambda k: (rows_i[k][0], rows_i[k][1],

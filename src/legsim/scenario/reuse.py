@@ -142,7 +142,7 @@ def _unused(run: Reach, path: tuple, old, new):
     section = path[0] if path else None
     if section in ("ligaments", "muscles") and len(path) >= 3 and path[2] == "failure_force":
         name = path[1]
-        row = run.rows.get(("belts", f"{section[:-1]}_{name}"))
+        row = run.rows.get(("belts", blt.belt_name(section, name)))
         belt = getattr(new, section).get(name)
         if row is None or belt is None or name not in getattr(old, section):
             return None
@@ -205,7 +205,7 @@ def _slacks(belt) -> tuple[float, float]:
 def _unused_belt(run: Reach, section: str, name: str, rest: tuple, old, new):
     if not any(rest[:len(p)] == p for p in BELT_UNUSED):
         return None
-    row = run.rows.get(("belts", f"{section[:-1]}_{name}"))
+    row = run.rows.get(("belts", blt.belt_name(section, name)))
     before, after = getattr(old, section).get(name), getattr(new, section).get(name)
     if row is None or before is None or after is None or run.ruptured[row]:
         return None
@@ -226,7 +226,7 @@ def _unused_belt(run: Reach, section: str, name: str, rest: tuple, old, new):
 
 
 def _unused_restraint_side(run: Reach, joint: str, dof: str, old, new):
-    row = run.rows.get(("restraints", f"{joint}_{dof}"))
+    row = run.rows.get(("restraints", rst.restraint_name(joint, dof)))
     if row is None or joint not in old.joints or joint not in new.joints:
         return None
     before = old.joints[joint].restraints.get(dof)
