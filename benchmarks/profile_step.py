@@ -56,26 +56,29 @@ def _kernel_loop(n, time, dt, with_energy, packed):
 
 @numba.njit
 def _family_loop(n, family, dt, with_energy, arguments):
-    (qpos, qvel, xpos, xmat, xipos, cvel, com, root, lx, ly, ln, r_i, r_f, r_s, r_n, r_o,
-     b_i, b_f, b_p, b_s, b_n, b_o, plate, p_i, p_f, p_sh, p_s, p_n, p_o, p_w,
-     e_i, e_f, e_sh, e_s, e_n, e_o, e_w, g_i, g_f, g_s, g_n, g_o, qfrc, xfrc) = borrowed(arguments)
+    (qpos, qvel, xpos, xmat, xipos, cvel, com, root, lx, ly, ln, r_i, r_f, r_s, r_n, r_o, r_w,
+     b_i, b_f, b_p, b_s, b_n, b_o, b_w, plate, p_i, p_f, p_sh, p_s, p_n, p_o, p_w,
+     e_i, e_f, e_sh, e_s, e_n, e_o, e_w, g_i, g_f, g_s, g_n, g_o, g_w,
+     qfrc, xfrc) = borrowed(arguments)
     total = 0
     for _ in range(n):
         if family == 0:
             total += restraint_forces(dt, qpos, qvel, lx, ly, ln, r_i, r_f, r_s, r_n, r_o, qfrc,
-                                      with_energy)
+                                      r_w, with_energy)
         elif family == 1:
             total += belt_forces(0.0, dt, xpos, xmat, xipos, cvel, com, root, lx, ly, ln, b_i,
-                                 b_f, b_p, b_s, b_n, b_o, xfrc, with_energy)
+                                 b_f, b_p, b_s, b_n, b_o, xfrc, b_w, with_energy)
         elif family == 2:
             total += plane_contact_forces(dt, xpos, xmat, xipos, cvel, com, root, lx, ly, ln,
-                                          plate, p_i, p_f, p_sh, p_s, p_n, p_o, xfrc, p_w)
+                                          plate, p_i, p_f, p_sh, p_s, p_n, p_o, xfrc, p_w,
+                                          with_energy)
         elif family == 3:
             total += ellipsoid_contact_forces(dt, xpos, xmat, xipos, cvel, com, root, lx, ly,
-                                              ln, e_i, e_f, e_sh, e_s, e_n, e_o, xfrc, e_w)
+                                              ln, e_i, e_f, e_sh, e_s, e_n, e_o, xfrc, e_w,
+                                              with_energy)
         else:
             total += rig_forces(dt, xpos, xmat, xipos, cvel, com, root, g_i, g_f, g_s, g_n, g_o,
-                                xfrc)
+                                xfrc, g_w)
     return total
 
 

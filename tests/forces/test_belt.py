@@ -56,7 +56,7 @@ class Rig:
         status = B.belt_forces(time, dt, d.xpos, d.xmat, d.xipos, d.cvel, d.subtree_com,
                                self.mj.body_rootid, *self.law, t.i_par[rows], t.f_par[rows],
                                t.points[rows], t.state[rows], t.next_state[rows], t.out[rows],
-                               xfrc, with_energy)
+                               xfrc, t.work, with_energy)
         return status, xfrc
 
     def row(self, name):
@@ -486,7 +486,7 @@ def test_a_zero_length_segment_stops_the_kernel_and_names_the_row(rig):
     rig.pose()
     status = B.belt_forces(0.0, DT, d.xpos, d.xmat, d.xipos, d.cvel, d.subtree_com,
                            rig.mj.body_rootid, *rig.law, i_par, t.f_par, points, t.state,
-                           t.next_state, t.out, np.zeros((rig.mj.nbody, 6)))
+                           t.next_state, t.out, np.zeros((rig.mj.nbody, 6)), t.work)
     assert status == r + 1
 
 
@@ -512,7 +512,8 @@ def test_energy_balance_of_a_released_foot(rig):
             assert B.belt_forces(data.time, DT, data.xpos, data.xmat, data.xipos, data.cvel,
                                  data.subtree_com, mj.body_rootid, *rig.law, table.i_par,
                                  table.f_par, table.points, table.state, table.next_state,
-                                 table.out, data.xfrc_applied, step % 500 == 0) == 0
+                                 table.out, data.xfrc_applied, table.work,
+                                 step % 500 == 0) == 0
             if step % 500 == 0:
                 totals.append((data.energy.sum(), table.out[:, B.OUT_STORED].sum(),
                                table.out[:, B.OUT_DISSIPATED].sum()))

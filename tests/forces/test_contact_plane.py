@@ -75,11 +75,11 @@ def kernel_for(m, table, laws, dt=None):
     return call
 
 
-def call_arrays(arrays, table, laws, xfrc, dt=1e-4):
+def call_arrays(arrays, table, laws, xfrc, dt=1e-4, with_energy=True):
     xpos, xmat, xipos, cvel, sub, rootid = arrays
     return cp.plane_contact_forces(dt, xpos, xmat, xipos, cvel, sub, rootid, *laws, table.plate,
                                    table.i_par, table.f_par, table.shapes, table.state,
-                                   table.next_state, table.out, xfrc, table.work)
+                                   table.next_state, table.out, xfrc, table.work, with_energy)
 
 
 def random_body(rng, n_plate, p0, semi_axes, depth):
@@ -140,6 +140,42 @@ def test_kernel_matches_reference_on_random_states():
                   (o[cp.OUT_DISSIPATED], expect["dissipated"], 1.0),
                   (table.next_state[0], expect_state, 1.0)]
         ref.assert_matches(checks, trial)
+
+
+#: the columns a contact writes only on the steps that record energies
+ENERGY_COLUMNS = [cp.OUT_STORED, cp.OUT_HYSTERESIS_LOST, cp.OUT_DISSIPATED]
+
+
+def test_steps_without_energy_change_only_the_energy_columns():
+    """A step that records no energies (``with_energy`` False) leaves the stored, hysteresis and
+    dissipated columns as they were; loads, every other column and the trial state (damping
+    and friction work included) are bit for bit those of a step that records them."""
+    rng = np.random.default_rng(13)
+    for trial in range(60):
+        char = ref.characteristic(HEEL, slope=rng.choice([None, 4.4e6]), damping=300.0, mu=0.6,
+                                  v_s=0.05, k_t=rng.choice([None, 2e5]))
+        semi = rng.uniform(0.01, 0.04, 3)
+        table, laws = plane_table(char, semi, rotation_deg=rng.uniform(-90, 90, 3))
+        table.set_plate(rng.normal(0, 0.1, 3), rng.normal(size=3), rng.normal(0, 1.0, 3))
+        depth = rng.choice([-0.003, rng.uniform(0, 0.014)])
+        body = random_body(rng, table.plate[3:6], table.plate[0:3], semi, depth)
+        table.state[0] = [rng.uniform(0, 0.014), 0.0, rng.uniform(0, 1), rng.uniform(0, 1),
+                          *rng.uniform(-0.004, 0.004, 3)]
+        arrays = ref.engine_arrays([body], rng)
+        loads = []
+        for with_energy in (True, False):
+            table.out[:] = np.nan
+            table.next_state[:] = np.nan
+            xfrc = np.zeros((2, 6))
+            assert call_arrays(arrays, table, laws, xfrc, with_energy=with_energy) == 0
+            loads.append((xfrc, table.out.copy(), table.next_state.copy()))
+        (xfrc, out, trial_state), (xfrc_lean, out_lean, trial_lean) = loads
+        np.testing.assert_array_equal(xfrc_lean, xfrc)
+        np.testing.assert_array_equal(trial_lean, trial_state)
+        assert np.all(np.isfinite(out[0, ENERGY_COLUMNS]))
+        assert np.all(np.isnan(out_lean[0, ENERGY_COLUMNS]))  # left as they were
+        others = np.setdiff1d(np.arange(cp.OUT_SIZE), ENERGY_COLUMNS)
+        np.testing.assert_array_equal(out_lean[0, others], out[0, others])
 
 
 def test_normal_force_never_pulls_and_is_zero_when_apart():

@@ -260,6 +260,25 @@ def test_worst_start_reaches_a_common_normal():
         np.testing.assert_allclose(out[6:9] - out[3:6], -delta * out[0:3], atol=1e-12)
 
 
+def test_a_warm_start_settles_in_two_or_three_steps_at_the_precision_asked(solved_poses):
+    """From the previous step's normal, a few Newton steps reach the common normal to the
+    requested precision: a trusted step below 0.1 sqrt(angle_tol) ends the solve (it leaves an
+    error of the order of its square), one iteration sooner than a step below angle_tol."""
+    warm = np.zeros(9)
+    for pose, delta, out, _, converged in solved_poses:
+        if not converged or delta > 0.0:  # separated: one common normal, the one to find
+            continue
+        exact = np.zeros(9)  # to round-off: every one of 30 iterations taken
+        ellipsoid_ellipsoid_common_normal(*pose, out[0:3], exact, 30, 0.0)
+        for offset in (1e-6, 1e-4):
+            tilt = np.cross(exact[0:3], [0.3, -0.5, 0.8])
+            guess = exact[0:3] + offset * tilt / np.linalg.norm(tilt)
+            _, n_iter, ok = ellipsoid_ellipsoid_common_normal(*pose, guess, warm, 20, 1e-12)
+            assert ok and n_iter <= (2 if offset < 1e-5 else 3)
+            assert np.linalg.norm(np.cross(warm[0:3], exact[0:3])) < 1e-12
+            np.testing.assert_allclose(warm[3:9], exact[3:9], rtol=0.0, atol=1e-14)
+
+
 def test_matches_mujoco_geom_distance(solved_poses):
     pair = MujocoPair()
     worst_separated, worst_overlap, worst_points = 0.0, 0.0, 0.0

@@ -63,11 +63,11 @@ def static_tension(model):
         args = (data.xpos, data.xmat, data.xipos, data.cvel, data.subtree_com,
                 built.mj.body_rootid, *law, table.i_par, table.f_par, table.points)
         B.belt_forces(0.0, 1e-5, *args, table.state, table.next_state, table.out,
-                      np.zeros((built.mj.nbody, 6)))
+                      np.zeros((built.mj.nbody, 6)), table.work)
         table.state[:, B.E_D] = np.maximum(  # relaxed
             table.out[:, B.OUT_LENGTH] - table.f_par[:, B.MAXWELL_SLACK], 0.0)
         B.belt_forces(0.0, 1e-5, *args, table.state, table.next_state, table.out,
-                      np.zeros((built.mj.nbody, 6)))
+                      np.zeros((built.mj.nbody, 6)), table.work)
         assert np.all(table.out[:, B.OUT_MAXWELL] == 0.0)
         result[pose] = {name.removeprefix("ligament_"): float(t) for name, t in
                         zip(table.names, table.out[:, B.OUT_TENSION]) if name.startswith("lig")}

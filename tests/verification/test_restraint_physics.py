@@ -92,7 +92,7 @@ def _drive(q_path, args, dt=1e-4):
         qvel[0] = 0.0 if j == 0 else (q - q_path[j - 1]) / dt
         qfrc[0] = 0.0
         rst.restraint_forces(dt, qpos, qvel, law_x, law_y, law_n, i_par, f_par, state, nxt, out,
-                             qfrc)
+                             qfrc, np.zeros((3, 3)))
         state[:] = nxt
         moments.append(out[0, rst.OUT_ELASTIC])
         if j:
@@ -131,7 +131,8 @@ def test_a_restraint_waiting_to_engage_keeps_no_history():
     nxt = np.full_like(state, np.nan)
     law_x, law_y, law_n, i_par, f_par = waiting
     rst.restraint_forces(1e-4, np.array([0.6]), np.array([5.0]), law_x, law_y, law_n, i_par,
-                         f_par, state, nxt, np.zeros((1, rst.OUT_SIZE)), np.zeros(1))
+                         f_par, state, nxt, np.zeros((1, rst.OUT_SIZE)), np.zeros(1),
+                         np.zeros((3, 3)))
     np.testing.assert_array_equal(nxt, state)  # the trial state is the state: nothing moved
 
 

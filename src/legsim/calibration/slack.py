@@ -92,7 +92,7 @@ def belt_lengths(model, poses: dict[str, dict]) -> dict[str, dict[str, float]]:
         status = belt_forces(0.0, 0.0, at.xpos, at.xmat, at.xipos, at.cvel, at.subtree_com,
                              at.rootid, law_x, law_y, law_n, table.i_par, table.f_par,
                              table.points, table.state, table.next_state, table.out, xfrc,
-                             False)
+                             table.work, False)
         if status:
             raise ValueError(f"{table.names[status - 1]}: a path segment has zero length at "
                              f"{pose}")

@@ -227,7 +227,7 @@ def _rupture_groups(time, law_x, law_y, law_n, i_par, f_par, state, next_state, 
 
 @numba.njit(**KERNEL)
 def belt_forces(time, dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x, law_y, law_n,
-                i_par, f_par, points, state, next_state, out, xfrc, with_energy=True):
+                i_par, f_par, points, state, next_state, out, xfrc, work, with_energy=True):
     """Add every belt's loads to ``xfrc``; write the trial state and the outputs.
 
     Parameters
@@ -242,6 +242,8 @@ def belt_forces(time, dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x, l
         The arrays of a :class:`BeltTable`.
     xfrc : (nbody, 6) ndarray
         World wrenches [force; torque] about each body's COM [N, N m]; added to.
+    work : (2 MAX_PATH_POINTS, 3) ndarray
+        Scratch: the path points and their velocities (world).
     with_energy : bool
         Write the stored-energy column (recorded steps); dissipation is accumulated always.
 
@@ -250,7 +252,7 @@ def belt_forces(time, dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x, l
     int
         0, or 1 + the row of a belt with a zero-length segment.
     """
-    p, v = np.empty((MAX_PATH_POINTS, 3)), np.empty((MAX_PATH_POINTS, 3))
+    p, v = work[0:MAX_PATH_POINTS], work[MAX_PATH_POINTS:2 * MAX_PATH_POINTS]
     for r in range(i_par.shape[0]):
         status = _evaluate_row(time, dt, with_energy, xpos, xmat, cvel, subtree_com, rootid,
                                law_x, law_y, law_n, i_par, f_par, points, state, next_state, out,
@@ -319,7 +321,8 @@ class BeltTable:
     """Parameter, state and output arrays of every ligament and muscle of a built model.
 
     Rows ``names`` are ``ligament_<name>``, then ``muscle_<name>`` (:func:`belt_name`);
-    ``points`` (n, MAX_PATH_POINTS, 3): each path point in its body's frame [m].
+    ``points`` (n, MAX_PATH_POINTS, 3): each path point in its body's frame [m]; ``work``
+    (2 MAX_PATH_POINTS, 3): the kernel's scratch rows.
     """
 
     OUT_STORED_COLUMN = OUT_STORED
@@ -358,6 +361,7 @@ class BeltTable:
         self.state = np.zeros((len(rows), STATE_SIZE))
         self.next_state = np.zeros_like(self.state)
         self.out = np.zeros((len(rows), OUT_SIZE))
+        self.work = np.zeros((2 * MAX_PATH_POINTS, 3))
 
     def newly_ruptured(self) -> list[str]:
         """Belts that rupture in the trial step (ask before ``commit``: each is named once)."""
@@ -388,7 +392,7 @@ FAMILY = Family(
     kernel=belt_forces,
     arguments=("time", "dt", "xpos", "xmat", "xipos", "cvel", "subtree_com", "rootid", "law_x",
                "law_y", "law_n", ".i_par", ".f_par", ".points", ".state", ".next_state", ".out",
-               "xfrc", "with_energy"),
+               "xfrc", ".work", "with_energy"),
     columns=(I_PAR, F_PAR, STATE, OUT),
     exports=EXPORTS,
     failure="belt {element}: a path segment has zero length",

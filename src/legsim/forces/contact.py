@@ -84,22 +84,26 @@ def ellipsoid_pose(xpos, xmat, b, shape, centre, rot):
 
 @numba.njit(**KERNEL)
 def normal_force(law_x, law_y, law_n, k, amp, f_par, r, delta, rate, dt, state, next_state,
-                 out):
+                 out, with_energy=True):
     """Normal force F_n >= 0 [N] of row r at penetration ``delta`` [m] and ``rate`` [m/s].
 
-    Writes the trial peak and damping work to ``next_state`` and the force and energy columns
-    to ``out``. Zero at and below zero penetration, where the peak is kept. Past the tissue
-    thickness t_b (when ``bone_stiffness`` k_b > 0) an elastic bone spring k_b (delta - t_b) acts
-    in parallel with the pad, outside its hysteresis (the pad's laws stay as published).
+    Writes the trial peak and damping work to ``next_state`` and the force columns to ``out``,
+    and its stored energy and hysteresis loss [J] when ``with_energy`` (closed forms of the
+    state, needed on recorded steps only; the damping work is accumulated always). Zero at and
+    below zero penetration, where the peak is kept. Past the tissue thickness t_b (when
+    ``bone_stiffness`` k_b > 0) an elastic bone spring k_b (delta - t_b) acts in parallel with
+    the pad, outside its hysteresis (the pad's laws stay as published).
     """
     px, pf = state[r, PEAK_X], state[r, PEAK_F]
     slope, limit = f_par[r, SLOPE], f_par[r, ELASTIC_LIMIT]
     if delta > 0.0:
         f_load = law_force(law_x, law_y, law_n, k, delta)[0]
         f_el, px, pf = hysteretic_force(delta, f_load, px, pf, slope, limit)
-        stored, lost = hysteretic_energies(delta, f_el, px, pf, slope, limit,
-                                           law_energy(law_x, law_y, law_n, k, delta),
-                                           law_energy(law_x, law_y, law_n, k, px))
+        stored, lost = 0.0, 0.0
+        if with_energy:
+            stored, lost = hysteretic_energies(delta, f_el, px, pf, slope, limit,
+                                               law_energy(law_x, law_y, law_n, k, delta),
+                                               law_energy(law_x, law_y, law_n, k, px))
         if amp >= 0:  # MADYMO DAMP_AMP_FUNC as a table of the penetration
             ramp = law_force(law_x, law_y, law_n, amp, delta)[0]
         else:
@@ -111,9 +115,10 @@ def normal_force(law_x, law_y, law_n, k, amp, f_par, r, delta, rate, dt, state, 
             stored += 0.5 * f_par[r, BONE_STIFFNESS] * bone * bone
         f_n = max(0.0, f_el + f_par[r, DAMPING] * ramp * rate)
     else:
-        f_el, f_n, stored = 0.0, 0.0, 0.0
-        lost = hysteretic_energies(0.0, 0.0, px, pf, slope, limit, 0.0,
-                                   law_energy(law_x, law_y, law_n, k, px))[1]
+        f_el, f_n, stored, lost = 0.0, 0.0, 0.0, 0.0
+        if with_energy:
+            lost = hysteretic_energies(0.0, 0.0, px, pf, slope, limit, 0.0,
+                                       law_energy(law_x, law_y, law_n, k, px))[1]
     next_state[r, PEAK_X], next_state[r, PEAK_F] = px, pf
     # (F_n - F_el) is the damping force after the clamp: its work is never negative
     next_state[r, DAMPED] = state[r, DAMPED] + (f_n - f_el) * rate * dt
@@ -122,13 +127,15 @@ def normal_force(law_x, law_y, law_n, k, amp, f_par, r, delta, rate, dt, state, 
     out[r, OUT_DAMPING] = f_n - f_el
     out[r, OUT_PENETRATION] = delta
     out[r, OUT_RATE] = rate
-    out[r, OUT_STORED] = stored
-    out[r, OUT_HYSTERESIS_LOST] = lost
+    if with_energy:
+        out[r, OUT_STORED] = stored
+        out[r, OUT_HYSTERESIS_LOST] = lost
     return f_n
 
 
 @numba.njit(**KERNEL)
-def friction_force(f_par, r, f_n, vel, n, dt, inv_mass, state, next_state, out):
+def friction_force(f_par, r, f_n, vel, n, dt, inv_mass, state, next_state, out,
+                   with_energy=True):
     """Coulomb friction on the body whose relative velocity at the force point is ``vel``
     [m/s], into ``out[r, OUT_FRICTION_VEC:+3]``.
 
@@ -137,8 +144,8 @@ def friction_force(f_par, r, f_n, vel, n, dt, inv_mass, state, next_state, out):
     mu F_n while the contact slides) plus the regularised Coulomb term. The regularised term alone
     (k_t = 0) cannot hold a static tangential load: the contact creeps at v_s times the load's share
     of mu F_n. s is dropped when the contact opens. Also writes |F_t|, the slip speed |v_t|, the
-    stick energy (added to OUT_STORED) and the friction work, what the contact did not store,
-    to ``next_state``.
+    stick energy (added to OUT_STORED when ``with_energy``) and the friction work, what the
+    contact did not store, to ``next_state``.
 
     Stability. Below v_s the regularised term is a damper of gain g = mu F_n / v_s on the
     point's tangential velocity; taken explicitly, one step multiplies that velocity by
@@ -186,7 +193,8 @@ def friction_force(f_par, r, f_n, vel, n, dt, inv_mass, state, next_state, out):
         f0, f1, f2
     out[r, OUT_FRICTION] = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
     out[r, OUT_SLIP] = speed
-    out[r, OUT_STORED] += stored
+    if with_energy:
+        out[r, OUT_STORED] += stored
     next_state[r, RUBBED] = (state[r, RUBBED] - (f0 * t0 + f1 * t1 + f2 * t2) * dt
                              - (stored - stored_before))
 
@@ -202,8 +210,9 @@ def point_inverse_mass(xipos, b, point, inv_m, inv_i):
 
 
 @numba.njit(**KERNEL)
-def finish_row(r, f_n, n, point, state, out):
-    """Resultant, normal, force point and energy totals of row r (after the two above)."""
+def finish_row(r, f_n, n, point, state, out, with_energy=True):
+    """Resultant, normal, force point and (when ``with_energy``) energy totals of row r (after
+    the two above)."""
     fx = f_n * n[0] + out[r, OUT_FRICTION_VEC]
     fy = f_n * n[1] + out[r, OUT_FRICTION_VEC + 1]
     fz = f_n * n[2] + out[r, OUT_FRICTION_VEC + 2]
@@ -213,7 +222,9 @@ def finish_row(r, f_n, n, point, state, out):
         out[r, OUT_DIRECTION + i] = n[i]
     out[r, OUT_DAMPING_LOST] = state[r, DAMPED]
     out[r, OUT_FRICTION_LOST] = state[r, RUBBED]
-    out[r, OUT_DISSIPATED] = out[r, OUT_HYSTERESIS_LOST] + state[r, DAMPED] + state[r, RUBBED]
+    if with_energy:
+        out[r, OUT_DISSIPATED] = (out[r, OUT_HYSTERESIS_LOST] + state[r, DAMPED]
+                                  + state[r, RUBBED])
     return fx, fy, fz
 
 

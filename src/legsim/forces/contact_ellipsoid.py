@@ -88,7 +88,8 @@ GEOM_PREFIX = "contact_"
 
 @numba.njit(**KERNEL)
 def ellipsoid_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x, law_y,
-                             law_n, i_par, f_par, shapes, state, next_state, out, xfrc, work):
+                             law_n, i_par, f_par, shapes, state, next_state, out, xfrc, work,
+                             with_energy=True):
     """Add every ellipsoid pair's loads to ``xfrc`` (nbody, 6) [N, N m about the body COM].
 
     Parameters
@@ -101,6 +102,9 @@ def ellipsoid_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, l
         The law pool (``forces.laws``).
     i_par, f_par, shapes, state, next_state, out, work : ndarray
         The arrays of an :class:`EllipsoidContactTable`.
+    with_energy : bool
+        Write the stored-energy, hysteresis-loss and dissipated columns (recorded steps); the
+        damping and friction work are accumulated always.
 
     Returns
     -------
@@ -142,7 +146,7 @@ def ellipsoid_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, l
             rate += n[i] * (v1[i] - v2[i])
         f_n = normal_force(law_x, law_y, law_n, i_par[r, LAW], i_par[r, AMPLIFICATION], f_par,
                            r, delta, rate, dt,
-                           state, next_state, out)
+                           state, next_state, out, with_energy)
         s = f_par[r, FORCE_POINT]
         for i in range(3):
             point[i] = sol[3 + i] + s * (sol[6 + i] - sol[3 + i])
@@ -152,8 +156,8 @@ def ellipsoid_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, l
             v2[i] -= v1[i]
         w = (point_inverse_mass(xipos, b1, point, f_par[r, INV_MASS], f_par[r, INV_INERTIA])
              + point_inverse_mass(xipos, b2, point, f_par[r, INV_MASS2], f_par[r, INV_INERTIA2]))
-        friction_force(f_par, r, f_n, v2, n, dt, w, state, next_state, out)
-        fx, fy, fz = finish_row(r, f_n, n, point, state, out)
+        friction_force(f_par, r, f_n, v2, n, dt, w, state, next_state, out, with_energy)
+        fx, fy, fz = finish_row(r, f_n, n, point, state, out, with_energy)
         out[r, OUT_ITERATIONS] = iters
         if f_n > 0.0:
             apply_point_force(xipos, xfrc, b2, point, fx, fy, fz)
@@ -218,7 +222,7 @@ FAMILY = Family(
     kernel=ellipsoid_contact_forces,
     arguments=("dt", "xpos", "xmat", "xipos", "cvel", "subtree_com", "rootid", "law_x", "law_y",
                "law_n", ".i_par", ".f_par", ".shapes", ".state", ".next_state", ".out", "xfrc",
-               ".work"),
+               ".work", "with_energy"),
     columns=(I_PAR, F_PAR, SHAPES, STATE, OUT),
     exports=CONTACT_EXPORTS,
     failure="ellipsoid contact {element}: the common-normal solve did not converge",

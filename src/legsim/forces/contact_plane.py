@@ -117,7 +117,8 @@ WORK_ROWS = 6
 
 @numba.njit(**KERNEL)
 def plane_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x, law_y, law_n,
-                         plate, i_par, f_par, shapes, state, next_state, out, xfrc, work):
+                         plate, i_par, f_par, shapes, state, next_state, out, xfrc, work,
+                         with_energy=True):
     """Add every plane contact's load to ``xfrc`` (nbody, 6) [N, N m about the body COM].
 
     Parameters
@@ -132,6 +133,9 @@ def plane_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x
         Point on the plate [m], unit normal toward the foot, plate velocity [m/s] (world).
     i_par, f_par, shapes, state, next_state, out, work : ndarray
         The arrays of a :class:`PlaneContactTable`.
+    with_energy : bool
+        Write the stored-energy, hysteresis-loss and dissipated columns (recorded steps); the
+        damping and friction work are accumulated always.
 
     Returns
     -------
@@ -159,7 +163,7 @@ def plane_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x
             rate -= n[i] * (vel[i] - plate[6 + i])
         f_n = normal_force(law_x, law_y, law_n, i_par[r, LAW], i_par[r, AMPLIFICATION], f_par,
                            r, delta, rate, dt,
-                           state, next_state, out)
+                           state, next_state, out, with_energy)
         s = f_par[r, FORCE_POINT]
         for i in range(3):
             point[i] = deepest[i] + s * delta * n[i]
@@ -167,8 +171,8 @@ def plane_contact_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, law_x
         for i in range(3):
             vel[i] -= plate[6 + i]
         w = point_inverse_mass(xipos, b, point, f_par[r, INV_MASS], f_par[r, INV_INERTIA])
-        friction_force(f_par, r, f_n, vel, n, dt, w, state, next_state, out)
-        fx, fy, fz = finish_row(r, f_n, n, point, state, out)
+        friction_force(f_par, r, f_n, vel, n, dt, w, state, next_state, out, with_energy)
+        fx, fy, fz = finish_row(r, f_n, n, point, state, out, with_energy)
         out[r, OUT_PLATE], out[r, OUT_PLATE + 1], out[r, OUT_PLATE + 2] = -fx, -fy, -fz
         if f_n > 0.0:
             apply_point_force(xipos, xfrc, b, point, fx, fy, fz)
@@ -263,7 +267,7 @@ FAMILY = Family(
     kernel=plane_contact_forces,
     arguments=("dt", "xpos", "xmat", "xipos", "cvel", "subtree_com", "rootid", "law_x", "law_y",
                "law_n", ".plate", ".i_par", ".f_par", ".shapes", ".state", ".next_state", ".out",
-               "xfrc", ".work"),
+               "xfrc", ".work", "with_energy"),
     columns=(I_PAR, F_PAR, SHAPES, STATE, OUT, PLATE),
     exports=EXPORTS,
     failure=("plane contact {element}: the ellipsoid's centre passed through the footplate "

@@ -187,7 +187,9 @@ def ellipsoid_ellipsoid_common_normal(c1, R1, a1, c2, R2, a2, guess, out, max_it
     max_iter : int
         Cap on Newton iterations (20 is ample; a warm start needs 1 to 3).
     angle_tol : float
-        Stop when the Newton step on the tangent plane is below this (rad), e.g. 1e-10.
+        The precision of the normal (rad), e.g. 1e-10: stop when a step on the tangent plane is
+        below it, or when a trusted Newton step (small, the Hessian negative definite) is below
+        ``0.1 sqrt(angle_tol)``, which leaves an error of the order of its square.
 
     Returns
     -------
@@ -198,7 +200,7 @@ def ellipsoid_ellipsoid_common_normal(c1, R1, a1, c2, R2, a2, guess, out, max_it
     n_iter : int
         Newton iterations used.
     converged : bool
-        True when the last step was below ``angle_tol``.
+        True when the last step met ``angle_tol`` as above.
     """
     d0, d1, d2 = c2[0] - c1[0], c2[1] - c1[1], c2[2] - c1[2]
     n0, n1, n2 = guess[0], guess[1], guess[2]
@@ -212,6 +214,7 @@ def ellipsoid_ellipsoid_common_normal(c1, R1, a1, c2, R2, a2, guess, out, max_it
     # Size of the problem (m): sets the round-off allowance in the ascent test.
     scale = max(a1[0], a1[1], a1[2]) + max(a2[0], a2[1], a2[2])
     converged, n_iter = False, 0
+    settled = 0.1 * math.sqrt(angle_tol)
     for it in range(max_iter):
         n_iter = it + 1
         t10, t11, t12, t20, t21, t22 = _tangent_basis(n0, n1, n2)
@@ -255,6 +258,7 @@ def ellipsoid_ellipsoid_common_normal(c1, R1, a1, c2, R2, a2, guess, out, max_it
             sp, sq, step = sign * vp / norm_v, sign * vq / norm_v, 1.0
         if step > _MAX_STEP:
             sp, sq, step = sp * _MAX_STEP / step, sq * _MAX_STEP / step, _MAX_STEP
+        trusted = step < _TRUSTED_STEP and not shifted
         for _ in range(_MAX_HALVINGS):
             m0 = n0 + sp * t10 + sq * t20
             m1 = n1 + sp * t11 + sq * t21
@@ -262,13 +266,15 @@ def ellipsoid_ellipsoid_common_normal(c1, R1, a1, c2, R2, a2, guess, out, max_it
             inv = 1.0 / math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
             m0, m1, m2 = m0 * inv, m1 * inv, m2 * inv
             # A small pure Newton step is trusted (quadratic model); others must ascend.
-            if step < _TRUSTED_STEP and not shifted:
+            if trusted:
                 break
             if _gap(R1, a1, R2, a2, d0, d1, d2, m0, m1, m2) >= g - 1e-14 * scale:
                 break
             sp, sq, step = 0.5 * sp, 0.5 * sq, 0.5 * step
         n0, n1, n2 = m0, m1, m2
-        if step < angle_tol:
+        # a trusted Newton step leaves an error of the order of its square (quadratic
+        # convergence): one of sqrt(angle_tol) / 10 leaves about angle_tol / 100
+        if step < angle_tol or trusted and step < settled:
             converged = True
             break
     out[0], out[1], out[2] = n0, n1, n2

@@ -196,12 +196,13 @@ def _cardan_restraint(dt, qpos, qvel, law_x, law_y, law_n, i_par, f_par, state, 
 
 @numba.njit(**KERNEL)
 def restraint_forces(dt, qpos, qvel, law_x, law_y, law_n, i_par, f_par, state, next_state,
-                     out, qfrc, with_energy=True):
-    """Add every restraint's generalised force to ``qfrc``; energy outputs if ``with_energy``.
+                     out, qfrc, work, with_energy=True):
+    """Add every restraint's generalised force to ``qfrc``; energy outputs if ``with_energy``;
+    ``work`` (3, 3) is scratch (a ball joint's rotation).
 
     Returns 0, or 1 + the row of a Cardan restraint past its singularity guard.
     """
-    rot = np.empty((3, 3))
+    rot = work
     for r in range(i_par.shape[0]):
         if i_par[r, KIND] == SCALAR:
             q, rate = qpos[i_par[r, QPOS]], qvel[i_par[r, DOF]]
@@ -266,6 +267,7 @@ class RestraintTable:
         self.state = np.zeros((len(order), STATE_SIZE))
         self.next_state = np.zeros_like(self.state)
         self.out = np.zeros((len(order), OUT_SIZE))
+        self.work = np.zeros((3, 3))  # the kernel's scratch: a ball joint's rotation
 
     @staticmethod
     def _check_balls(rows_i, order):
@@ -328,7 +330,7 @@ FAMILY = Family(
     table=RestraintTable,
     kernel=restraint_forces,
     arguments=("dt", "qpos", "qvel", "law_x", "law_y", "law_n", ".i_par", ".f_par", ".state",
-               ".next_state", ".out", "qfrc", "with_energy"),
+               ".next_state", ".out", "qfrc", ".work", "with_energy"),
     columns=(I_PAR, F_PAR, STATE, OUT),
     exports=EXPORTS,
     failure=("Cardan restraint {element} passed its singularity guard "

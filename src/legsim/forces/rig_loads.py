@@ -45,10 +45,10 @@ OUT_SIZE = OUT.size
 
 @numba.njit(**KERNEL)
 def rig_forces(dt, xpos, xmat, xipos, cvel, subtree_com, rootid, i_par, f_par, state, next_state,
-               out, xfrc):
-    """Add every rig load to ``xfrc``; returns 0."""
-    p = np.empty(3)
-    v = np.empty(3)
+               out, xfrc, work):
+    """Add every rig load to ``xfrc``; returns 0. ``work`` (2, 3): scratch (the load's point
+    and its velocity, world)."""
+    p, v = work[0], work[1]
     for r in range(i_par.shape[0]):
         b = i_par[r, BODY]
         point_world(xpos, xmat, b, f_par[r, POINT:POINT + 3], p)
@@ -87,6 +87,7 @@ class RigLoadTable:
         self.state = np.zeros((len(loads), STATE_SIZE))
         self.next_state = np.zeros_like(self.state)
         self.out = np.zeros((len(loads), OUT_SIZE))
+        self.work = np.zeros((2, 3))  # the kernel's scratch
 
     def row(self, name: str) -> int:
         return self.names.index(name)
@@ -136,7 +137,7 @@ FAMILY = Family(
     table=RigLoadTable,
     kernel=rig_forces,
     arguments=("dt", "xpos", "xmat", "xipos", "cvel", "subtree_com", "rootid", ".i_par", ".f_par",
-               ".state", ".next_state", ".out", "xfrc"),
+               ".state", ".next_state", ".out", "xfrc", ".work"),
     columns=(I_PAR, F_PAR, STATE, OUT),
     exports=EXPORTS,
     failure="rig load {element} cannot go on",
