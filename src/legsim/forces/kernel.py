@@ -29,6 +29,8 @@ ellipsoid contacts, rig loads):
    included), so results never need a second evaluation; energies may be skipped on steps that are
    not recorded (``with_energy``).
 5. The kernel returns 0, or a code naming the element that cannot go on (``describe_status``).
+6. A kernel allocates nothing per step: its scratch rows are a table array (``work``), since a
+   numpy allocation in compiled code costs about as much as a small element's whole evaluation.
 """
 
 from __future__ import annotations

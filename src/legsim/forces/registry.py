@@ -26,7 +26,7 @@ family) and its test ``tests/forces/test_registry.py``.
    flag, MuJoCo's arrays, the law pool, the applied loads) or ``.attr``, an array attribute of
    the family's table. The rules every kernel keeps are the contract in
    :mod:`legsim.forces.kernel` (no Python per element per step; ``state`` is written only by
-   the commit).
+   the commit; no allocation per step: scratch rows are a table array, ``.work``).
 
 3. **Table.** A class built once per model, ``table(built, pool)`` (or the declaration's
    ``build(built, pool, options)``): it reads its rows from ``built.model`` (the validated
