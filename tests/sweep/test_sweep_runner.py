@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import multiprocessing
 import os
+from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 import pytest
 
@@ -188,6 +190,57 @@ def test_a_killed_worker_loses_nothing(reference, tmp_path, monkeypatch):
     expected = {k: v for k, v in expected.items() if k != dies_always}
     del table[dies_always]
     assert table == expected  # the run retried after its worker died included
+
+
+class _Refusing:
+    """A thread pool that takes ``good`` chains, then refuses every one as a process pool does
+    once a worker has died (``BrokenProcessPool`` at submission)."""
+
+    def __init__(self, good: int):
+        self.inner, self.good = ThreadPoolExecutor(2), good
+
+    def submit(self, fn, *args):
+        if self.good == 0:
+            raise BrokenProcessPool("A child process terminated abruptly")
+        self.good -= 1
+        return self.inner.submit(fn, *args)
+
+    def shutdown(self, wait=True, cancel_futures=False):
+        self.inner.shutdown(wait=wait, cancel_futures=cancel_futures)
+
+
+class _Workers:
+    """``runner.Workers`` over refusing pools: the first takes 3 chains, every later one all."""
+
+    count = 2
+
+    def __init__(self):
+        self.pools = [_Refusing(3)]
+
+    @property
+    def executor(self):
+        return self.pools[-1]
+
+    def restart(self):
+        self.pools[-1].shutdown()
+        self.pools.append(_Refusing(10 ** 6))
+        return self.pools[-1]
+
+    def stop(self):
+        self.pools[-1].shutdown(cancel_futures=True)
+
+
+def test_a_pool_broken_between_two_submissions_sends_the_refused_chain_again(monkeypatch):
+    """A worker that dies after the parent's last wait leaves a pool that refuses the next
+    chain (it never started): the chains in flight are collected, the pool replaced, the refused
+    chain sent to the new one, and every run comes back exactly once."""
+    monkeypatch.setattr(runner, "run_points",
+                        lambda jobs: [{"run_id": job.run_id, "status": "ok"} for job in jobs])
+    jobs = [Job(f"r{i:02d}", ("a",), (float(i),), {}, None) for i in range(40)]
+    workers, rows = _Workers(), []
+    runner._run_pool(iter(jobs), workers, rows.append, len(jobs))
+    assert sorted(row["run_id"] for row in rows) == [job.run_id for job in jobs]
+    assert len(workers.pools) == 2  # one pool broke, one replaced it
 
 
 def test_results_table_widens_and_drops_a_half_written_line(tmp_path):

@@ -13,7 +13,9 @@ Failure handling:
   sweep goes on;
 * a worker process that dies loses nothing. On the local pool, the runs that were in the broken
   pool are run again one at a time, so the one that kills its worker is known; it is retried
-  until it has died ``RETRIES`` times on its own, then recorded as ``worker died``. On Dask, the
+  until it has died ``RETRIES`` times on its own, then recorded as ``worker died``. A chain the
+  broken pool refused before it started (the worker died after the parent last looked) goes to
+  the new pool as it was. On Dask, the
   scheduler reruns the run on another worker (``distributed.scheduler.allowed-failures`` times)
   before it is recorded as ``worker died``;
 * a rerun into the same folder skips every run id whose row in ``results.csv`` is ``ok``
@@ -267,31 +269,48 @@ def _run_pool(jobs, workers: Workers, emit, left: int) -> None:
     suspects: deque[Job] = deque()
     deaths: Counter[str] = Counter()
     inflight: dict = {}  # future -> the chain of jobs it runs
+    unsent: deque[list[Job]] = deque()  # chains a broken pool refused: sent first, once it is new
     isolated = False
     pool = workers.executor
     finished = False
     try:
         while True:
+            # a worker may die between the last wait and a submission: the pool then refuses
+            # the chain, which has not started, and is mended as below
+            refused = False
             if suspects and not inflight:
                 job = suspects.popleft()
-                inflight[pool.submit(run_points, [job])] = [job]
-                isolated = True
+                try:
+                    inflight[pool.submit(run_points, [job])] = [job]
+                    isolated = True
+                except BrokenProcessPool:
+                    suspects.appendleft(job)
+                    refused = True
             elif not suspects:
                 isolated = False
                 while len(inflight) < limit:
-                    chain = list(islice(jobs, chain_length(left, workers.count)))
+                    if unsent:
+                        chain = unsent.popleft()
+                    else:
+                        chain = list(islice(jobs, chain_length(left, workers.count)))
+                        left -= len(chain)
                     if not chain:
                         break
-                    left -= len(chain)
-                    inflight[pool.submit(run_points, chain)] = chain
-            if not inflight:
-                finished = True
-                return
-            done, _ = wait(inflight, return_when=FIRST_COMPLETED)
-            if not any(isinstance(f.exception(), BrokenProcessPool) for f in done):
-                for f in done:
-                    _emit_chain(inflight.pop(f), f, emit)
-                continue
+                    try:
+                        inflight[pool.submit(run_points, chain)] = chain
+                    except BrokenProcessPool:
+                        unsent.appendleft(chain)
+                        refused = True
+                        break
+            if not refused:
+                if not inflight:
+                    finished = True
+                    return
+                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                if not any(isinstance(f.exception(), BrokenProcessPool) for f in done):
+                    for f in done:
+                        _emit_chain(inflight.pop(f), f, emit)
+                    continue
             wait(inflight)  # a broken pool fails all its futures; collect what finished
             lost = []
             for f, chain in inflight.items():
@@ -301,7 +320,7 @@ def _run_pool(jobs, workers: Workers, emit, left: int) -> None:
                     _emit_chain(chain, f, emit)
             inflight.clear()
             pool = workers.restart()
-            if isolated:  # it ran alone: it is the one that kills its worker
+            if isolated and lost:  # it ran alone: it is the one that kills its worker
                 job = lost[0]
                 deaths[job.run_id] += 1
                 if deaths[job.run_id] >= RETRIES:
