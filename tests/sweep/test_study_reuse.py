@@ -82,6 +82,36 @@ def test_chains_shorten_toward_the_end_of_a_sweep(left, workers, expected):
     assert chain_length(left, workers) == expected
 
 
+@pytest.mark.parametrize("runs, workers", [(1110, 2), (37, 2), (5, 3), (2, 4), (96, 16)])
+def test_lanes_send_every_point_once_in_consecutive_chains(runs, workers):
+    """Each worker's lane is a contiguous part of the design sent in order, chains of at most
+    CHAIN points; a lane that runs dry takes the back half of the longest other one, so every
+    point goes out exactly once and the lanes end together (taken in turn, as workers that
+    take equally long would)."""
+    from legsim.sweep.runner import CHAIN, Lanes
+
+    lanes = Lanes(range(runs), workers)
+    sizes = [len(lane) for lane in lanes.lanes]
+    assert sum(sizes) == runs and max(sizes) - min(sizes) <= 1
+    sent, taken = [], [[] for _ in range(workers)]
+    active = list(range(workers))
+    while active:
+        for lane in list(active):
+            chain = lanes.take(lane)
+            if not chain:
+                active.remove(lane)
+                continue
+            assert len(chain) <= CHAIN and chain == list(range(chain[0], chain[0] + len(chain)))
+            taken[lane].extend(chain)
+            sent.extend(chain)
+    assert sorted(sent) == list(range(runs))
+    # a lane's next chain continues its last one, but where it took another lane's back half:
+    # a point whose predecessor ran elsewhere once per lane and per steal, not once per chain
+    breaks = sum(1 for lane in taken for a, b in zip(lane, lane[1:]) if b != a + 1)
+    assert breaks <= 2 * workers
+    assert max(len(lane) for lane in taken) - min(len(lane) for lane in taken) <= CHAIN + 1
+
+
 def test_a_solved_footplate_pitch_is_never_reused(model):
     """A positioning whose pitch is solved is the last of several, and only its own reach is
     kept: a value it never used may have changed another and so the pitch. Such a run is not

@@ -3,8 +3,9 @@
 Each point runs in a worker (:func:`legsim.sweep.worker.run_point`), which returns one flat
 row; the parent appends rows to ``DIR/results.csv`` (:mod:`legsim.sweep.table`) as they
 complete, so memory stays flat with the number of runs. On the local pool a worker takes up to
-``CHAIN`` consecutive points at once (:func:`chain_length`), so that a study's neighbouring
-points can reuse each other's runs there.
+``CHAIN`` consecutive points at once, so that a study's neighbouring points can reuse each
+other's runs there; a design of up to ``LANE_RUNS`` runs is cut into one lane of consecutive
+points per worker (:class:`Lanes`), so that a worker's next chain continues its last one.
 
 Failure handling:
 
@@ -66,6 +67,8 @@ MAX_RUNS = 1_000_000
 #: each other's runs there (:mod:`legsim.sweep.worker`; a Morris trajectory changes one value
 #: at a time); an interrupted sweep loses the rows of the chains in flight
 CHAIN = 8
+#: designs of at most this many runs to send go out in lanes (:class:`Lanes`: every point held)
+LANE_RUNS = 100_000
 
 
 class SweepInterrupted(Exception):
@@ -264,15 +267,68 @@ def _emit_chain(chain: list[Job], future, emit) -> None:
             emit(row)
 
 
+class Lanes:
+    """The points still to send, in one contiguous lane of the design per worker.
+
+    A lane's chains go out one at a time, the next when the last comes back, so the worker that
+    ran a chain is the one idle for the lane's next: a chain's first point then meets its
+    predecessor in that worker and may reuse it (:mod:`legsim.sweep.worker`); with one queue
+    the next chain went to whichever worker came free. A lane that runs dry takes the back half
+    of the longest other lane, so the workers finish together. (A race may swap two lanes'
+    workers when both come free at once: a reuse missed, never a wrong row.)
+    """
+
+    def __init__(self, jobs, count: int):
+        jobs = list(jobs)
+        size, extra = divmod(len(jobs), count)
+        self.lanes, start = [], 0
+        for lane in range(count):
+            end = start + size + (lane < extra)
+            self.lanes.append(deque(jobs[start:end]))
+            start = end
+
+    def take(self, lane: int) -> list[Job]:
+        """The next chain of ``lane``: up to ``CHAIN`` points, at most half of what the lane
+        still holds (rows keep coming near its end), empty when nothing is left."""
+        pending = self.lanes[lane]
+        if not pending:
+            donor = max(self.lanes, key=len)
+            if len(donor) > 1:
+                back = [donor.pop() for _ in range(len(donor) // 2)]
+                pending.extend(reversed(back))
+        count = min(CHAIN, max(1, len(pending) // 2)) if pending else 0
+        return [pending.popleft() for _ in range(count)]
+
+
+
 def _run_pool(jobs, workers: Workers, emit, left: int) -> None:
-    limit = 2 * workers.count  # enough queued to keep workers busy, few enough to lose little
+    # lanes hold every point to send (Job objects): a longer design goes through one queue
+    lanes = Lanes(jobs, workers.count) if left <= LANE_RUNS else None
+    limit = workers.count if lanes else 2 * workers.count  # enough queued to keep workers busy
     suspects: deque[Job] = deque()
     deaths: Counter[str] = Counter()
-    inflight: dict = {}  # future -> the chain of jobs it runs
-    unsent: deque[list[Job]] = deque()  # chains a broken pool refused: sent first, once it is new
+    inflight: dict = {}  # future -> (the chain of jobs it runs, its lane or None)
+    unsent: deque = deque()  # (chain, lane) a broken pool refused: sent first, once it is new
+    idle = deque(range(workers.count))  # lanes with no chain in flight
     isolated = False
     pool = workers.executor
     finished = False
+
+    def next_chain():
+        nonlocal left
+        if unsent:
+            return unsent.popleft()
+        if lanes is None:
+            chain = list(islice(jobs, chain_length(left, workers.count)))
+            left -= len(chain)
+            return chain, None
+        while idle:
+            lane = idle.popleft()
+            chain = lanes.take(lane)
+            if chain:
+                return chain, lane
+        return [], None
+
     try:
         while True:
             # a worker may die between the last wait and a submission: the pool then refuses
@@ -281,7 +337,7 @@ def _run_pool(jobs, workers: Workers, emit, left: int) -> None:
             if suspects and not inflight:
                 job = suspects.popleft()
                 try:
-                    inflight[pool.submit(run_points, [job])] = [job]
+                    inflight[pool.submit(run_points, [job])] = ([job], None)
                     isolated = True
                 except BrokenProcessPool:
                     suspects.appendleft(job)
@@ -289,17 +345,13 @@ def _run_pool(jobs, workers: Workers, emit, left: int) -> None:
             elif not suspects:
                 isolated = False
                 while len(inflight) < limit:
-                    if unsent:
-                        chain = unsent.popleft()
-                    else:
-                        chain = list(islice(jobs, chain_length(left, workers.count)))
-                        left -= len(chain)
+                    chain, lane = next_chain()
                     if not chain:
                         break
                     try:
-                        inflight[pool.submit(run_points, chain)] = chain
+                        inflight[pool.submit(run_points, chain)] = (chain, lane)
                     except BrokenProcessPool:
-                        unsent.appendleft(chain)
+                        unsent.appendleft((chain, lane))
                         refused = True
                         break
             if not refused:
@@ -309,11 +361,16 @@ def _run_pool(jobs, workers: Workers, emit, left: int) -> None:
                 done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                 if not any(isinstance(f.exception(), BrokenProcessPool) for f in done):
                     for f in done:
-                        _emit_chain(inflight.pop(f), f, emit)
+                        chain, lane = inflight.pop(f)
+                        _emit_chain(chain, f, emit)
+                        if lane is not None:
+                            idle.append(lane)
                     continue
             wait(inflight)  # a broken pool fails all its futures; collect what finished
             lost = []
-            for f, chain in inflight.items():
+            for f, (chain, lane) in inflight.items():
+                if lane is not None:
+                    idle.append(lane)
                 if isinstance(f.exception(), BrokenProcessPool):
                     lost.extend(chain)  # each run alone from now on, to find the one that kills
                 else:
