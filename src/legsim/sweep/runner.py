@@ -300,7 +300,6 @@ class Lanes:
         return [pending.popleft() for _ in range(count)]
 
 
-
 def _run_pool(jobs, workers: Workers, emit, left: int) -> None:
     # lanes hold every point to send (Job objects): a longer design goes through one queue
     lanes = Lanes(jobs, workers.count) if left <= LANE_RUNS else None
