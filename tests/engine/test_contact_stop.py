@@ -85,7 +85,7 @@ def _approach_start(model, monkeypatch):
     engine.on_step = scenario_run._Plate(engine, scenario,
                                          scenario_run.plate_normal(engine, scenario))
     engine.data.time = scenario.positioning.start_s
-    engine.lock(*scenario_run.HIP_KNEE)
+    engine.lock(*scenario_run.approach_locks(engine, scenario.name))
     groups = [r for r in scenario_run.heel_and_ball(model, engine.forces.plane_contacts.names)
               if r]
     return engine, ContactStop(groups, scenario_run.CONTACT_FORCE_N), scenario

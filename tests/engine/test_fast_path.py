@@ -20,7 +20,7 @@ from legsim.engine import loop
 from legsim.engine.recording import FIELDS
 from legsim.engine.step import SimulationError
 from legsim.scenario import builtin
-from legsim.scenario.run import HIP_KNEE, TRAVEL, prepare
+from legsim.scenario.run import TRAVEL, approach_locks, prepare
 from legsim.scenario.schema import scenario_from_dict
 
 RELATIVE = 1e-12
@@ -140,7 +140,8 @@ def test_approach_with_stop_then_harness_ramp(model, prepared, monkeypatch):
     place_leg(start, scenario)
     start.on_step = _Plate(start, scenario, plate_normal(start, scenario))
     start.data.time = scenario.positioning.start_s
-    start.lock(*HIP_KNEE)
+    held = approach_locks(start, scenario.name)
+    start.lock(*held)
     plain, compiled = twins(start)
     times = []
 
@@ -159,7 +160,7 @@ def test_approach_with_stop_then_harness_ramp(model, prepared, monkeypatch):
     t_contact = compiled.data.time
     for engine in (plain, compiled):
         engine.on_step.stop()
-        engine.unlock(*HIP_KNEE)
+        engine.unlock(*held)
         engine.progress = None
     ramp = {"t_contact": t_contact, "ramp_s": 0.01, "harness_N": scenario.preload.harness_N}
     plain.on_step = HarnessRamp(plain.on_step, **ramp)

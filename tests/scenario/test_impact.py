@@ -11,7 +11,7 @@ from legsim.channels import metrics
 from legsim.forces import contact_plane as cp
 from legsim.model.loader import model_from_dict, read_toml
 from legsim.scenario import builtin
-from legsim.scenario.run import HIP_KNEE, prepare, simulate
+from legsim.scenario.run import approach_locks, prepare, simulate
 from legsim.scenario.schema import scenario_from_dict
 
 
@@ -43,7 +43,9 @@ def test_hip_and_knee_are_unlocked_after_contact(model, condition_a):
     contact = _event(condition_a, "heel and ball contact")
     times = engine.stacked("time")
     active = engine.stacked("eq_active")
-    locks = [engine.built.dofs[name].lock for name in HIP_KNEE]
+    held = approach_locks(engine, "low-force-dorsiflexed")
+    assert held == ("hip_rotation", "hip_slide", "knee_rotation", "knee_slide")
+    locks = [engine.built.dofs[name].lock for name in held]
     assert np.all(active[times < contact - 1e-4][:, locks] == 1)
     assert np.all(active[times > contact + 1e-4][:, locks] == 0)
 

@@ -254,6 +254,21 @@ class Rig(BaseModel):
     bracing: RigPoint
 
 
+class Posture(BaseModel):
+    """The joints a scenario's posture keys set and the positioning locks (model file
+    ``[posture]``): the scenario's knee flexion is the ``knee`` joint's rotation; the ``hip``
+    joint is turned to -90 deg minus it, so that the leg's tibia lies along the rig's +X; the
+    ankle's dorsiflexion is minus the ``ankle`` joint's rotation (its positive sense is
+    plantarflexion); every coordinate of the ``locked_while_approaching`` joints is held from
+    the start of the positioning until heel and ball touch the footplate."""
+
+    model_config = _FROZEN
+    knee: str
+    hip: str
+    ankle: str
+    locked_while_approaching: list[str] = []
+
+
 class Meta(BaseModel):
     """What the model is, and which frame its numbers are in."""
 
@@ -284,6 +299,7 @@ class Model(BaseModel):
     _contacts = model_validator(mode="after")(check_contacts)
     injury: InjurySection | None = None
     rig: Rig | None = None
+    posture: Posture | None = None
 
     @model_validator(mode="after")
     def _tree(self):
@@ -318,6 +334,8 @@ class Model(BaseModel):
                 if getattr(self.rig, name).body not in self.bodies:
                     raise ValueError(f"rig.{name}.body: no body "
                                      f"{getattr(self.rig, name).body!r} in [bodies]")
+        if self.posture is not None:
+            self._check_posture()
         roots = [j.child for j in self.joints.values() if j.parent == "ground"]
         if roots != [self.root]:
             raise ValueError(f"exactly the root body {self.root!r} must be jointed to ground "
@@ -325,3 +343,16 @@ class Model(BaseModel):
         check_elements(self.injury, self.ligaments,
                        {j.load_cell.channel for j in self.joints.values() if j.load_cell})
         return self
+
+    def _check_posture(self) -> None:
+        for role in ("knee", "hip", "ankle"):
+            name = getattr(self.posture, role)
+            if name not in self.joints:
+                raise ValueError(f"posture.{role}: no joint {name!r} in [joints]")
+            if "rotation" not in self.joints[name].kind.dofs:
+                raise ValueError(f"posture.{role}: joint {name!r} ({self.joints[name].kind.value}) "
+                                 "has no rotation for the scenario's angle to set")
+        for name in self.posture.locked_while_approaching:
+            if name not in self.joints:
+                raise ValueError(f"posture.locked_while_approaching: no joint {name!r} in "
+                                 "[joints]")

@@ -63,7 +63,6 @@ GRAVITY = (0.0, 0.0, -9.81)
 #: normal force above which a plantar contact counts as established [N]
 CONTACT_FORCE_N = 5.0
 TRAVEL = np.array([-1.0, 0.0, 0.0])  # the footplate moves in -X of the rig
-HIP_KNEE = ("hip_rotation", "hip_slide", "knee_rotation", "knee_slide")
 #: the ankle at t = 0 is the scenario's within this [deg] when the positioning solves the pitch
 PITCH_TOLERANCE_DEG = 0.1
 #: positioning runs allowed to find that pitch
@@ -176,12 +175,31 @@ def leg_frame(engine: Engine) -> np.ndarray:
     return engine.body_rotation(body)
 
 
+def posture(model: Model, scenario: str):
+    """The model's ``[posture]`` (which joints the scenario's angles set and the positioning
+    locks); a model file without one cannot place a leg."""
+    if model.posture is None:
+        raise ScenarioError(
+            f"{scenario}: the model file has no [posture] section: name the joints the "
+            "scenario's knee and ankle angles set (knee, hip, ankle) and those held while the "
+            "footplate approaches (locked_while_approaching), as the built-in model does")
+    return model.posture
+
+
+def approach_locks(engine: Engine, scenario: str) -> tuple[str, ...]:
+    """Every coordinate (MuJoCo name) of the joints the model holds while the plate approaches."""
+    held = posture(engine.built.model, scenario).locked_while_approaching
+    return tuple(name for name, dof in engine.built.dofs.items() if dof.joint in held)
+
+
 def place_leg(engine: Engine, scenario: Scenario) -> None:
-    """Set the initial posture: knee and ankle from the scenario, tibia along the rig's +X."""
+    """Set the initial posture (the model's ``[posture]`` joints): knee and ankle from the
+    scenario, the hip turned so that the tibia lies along the rig's +X."""
+    joints = posture(engine.built.model, scenario.name)
     knee = scenario.knee_flexion_rad
-    engine.set_coordinate("knee", "rotation", knee)
-    engine.set_coordinate("hip", "rotation", -math.pi / 2 - knee)
-    engine.set_coordinate("ankle", "rotation", scenario.ankle_rotation_rad)
+    engine.set_coordinate(joints.knee, "rotation", knee)
+    engine.set_coordinate(joints.hip, "rotation", -math.pi / 2 - knee)
+    engine.set_coordinate(joints.ankle, "rotation", scenario.ankle_rotation_rad)
     engine.forward()
     engine.relax_maxwell()
     if engine.forces.rig.names:  # harness toward the foot along the tibia; bracing down
@@ -302,9 +320,10 @@ def _position(engine: Engine, scenario: Scenario, plate: _Plate, events: list) -
     forces = engine.forces
     groups = [rows for rows in heel_and_ball(engine.built.model, forces.plane_contacts.names)
               if rows]
-    engine.lock(*HIP_KNEE)
-    events.append(Event(engine.time,
-                        "positioning start: hip and knee locked, footplate approaching"))
+    held = approach_locks(engine, scenario.name)
+    engine.lock(*held)
+    events.append(Event(engine.time, f"positioning start: {_joints(engine, held)} locked, "
+                                     "footplate approaching"))
 
     # a pad of the heel and one of the ball (of each that the model has), checked in the loop
     in_contact = ContactStop(groups, CONTACT_FORCE_N)
@@ -318,8 +337,8 @@ def _position(engine: Engine, scenario: Scenario, plate: _Plate, events: list) -
     plate.stop()
     t_contact = engine.time
     events.append(Event(t_contact, "heel and ball contact: footplate stopped"))
-    engine.unlock(*HIP_KNEE)
-    events.append(Event(t_contact, "hip and knee unlocked; harness mass released"))
+    engine.unlock(*held)
+    events.append(Event(t_contact, f"{_joints(engine, held)} unlocked; harness mass released"))
     rig = forces.rig
     engine.on_step = _RigRamp(plate, rig, t_contact, pos.harness_ramp_ms * 1e-3, pre.harness_N,
                               pre.bracing_N)
@@ -337,6 +356,12 @@ def _position(engine: Engine, scenario: Scenario, plate: _Plate, events: list) -
     engine.on_step = plate
     engine.use_time_step(scenario.solver.time_step_s)
     engine.advance(-engine.time, scenario.steps_per_sample)
+
+
+def _joints(engine: Engine, coordinates) -> str:
+    """The joints of some coordinates, in the model's order: "hip and knee"."""
+    names = list(dict.fromkeys(engine.built.dofs[c].joint for c in coordinates)) or ["no joint"]
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
 
 
 def _settle(engine: Engine, scenario: Scenario, ramp_end: float, events: list) -> None:
