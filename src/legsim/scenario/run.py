@@ -55,7 +55,7 @@ from legsim.engine.step import Engine, SimulationError
 from legsim.forces import belt as blt
 from legsim.forces import contact_plane as cpl
 from legsim.model.loader import model_from_dict, set_dotted
-from legsim.model.schema import Model
+from legsim.model.schema import Model, Posture
 from legsim.scenario.energy import add_impactor_channels, energy_balance
 from legsim.scenario.schema import Scenario, ScenarioError
 
@@ -175,7 +175,7 @@ def leg_frame(engine: Engine) -> np.ndarray:
     return engine.body_rotation(body)
 
 
-def posture(model: Model, scenario: str):
+def posture(model: Model, scenario: str) -> Posture:
     """The model's ``[posture]`` (which joints the scenario's angles set and the positioning
     locks); a model file without one cannot place a leg."""
     if model.posture is None:
