@@ -18,9 +18,14 @@ from __future__ import annotations
 import argparse
 import cProfile
 import pstats
+import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import run  # benchmarks/ is not a package: found through sys.path above
 
 from legsim.sweep import worker
 from legsim.sweep.design import load_sweep, make_plan
@@ -28,12 +33,9 @@ from legsim.sweep.runner import CHAIN
 
 
 def pulse_jobs(runs: int) -> list:
-    speeds = [round(1.1 + 0.5 * i / max(runs - 1, 1), 4) for i in range(runs)]
-    text = ('base = "low-force-dorsiflexed"\ndesign = "grid"\n[parameters]\n'
-            f'"footplate.pulse.velocity_m_s" = {speeds}\n')
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "pulse.toml"
-        path.write_text(text)
+        path.write_text(run.study_sweeps(runs)["pulse"])
         plan = load_sweep(path)
     return [worker.Job(p.run_id, plan.parameters, p.values, plan.scenario, None) for p in plan]
 

@@ -120,6 +120,15 @@ design = "grid"
 """
 
 
+def study_sweeps(runs: int) -> dict[str, str]:
+    """The sweep files of ``study_costs`` (and ``profile_study.py``): ``runs`` footplate rolls
+    over +-3 deg (every run positions its leg), ``runs`` pulse speeds over 1.1-1.6 m/s (a worker
+    positions once)."""
+    rolls = [round(-3.0 + 6.0 * i / max(runs - 1, 1), 3) for i in range(runs)]
+    speeds = [round(1.1 + 0.5 * i / max(runs - 1, 1), 4) for i in range(runs)]
+    return {"roll": SWEEP.format(rolls=rolls), "pulse": PULSE_SWEEP.format(values=speeds)}
+
+
 def scenario_times(repeat: int) -> dict:
     """Per built-in scenario: medians of full, positioning and impact wall times [s]."""
     from legsim.model.loader import load_model
@@ -215,11 +224,10 @@ def sweep_throughput(runs: int, workers=(1, 2)) -> dict:
         from legsim.sweep import run_sweep
     except ImportError as exc:
         return {"skipped": f"legsim.sweep is not available ({exc})"}
-    rolls = [round(-3.0 + 6.0 * i / max(runs - 1, 1), 3) for i in range(runs)]
-    out = {"runs": len(rolls)}
+    out = {"runs": runs}
     with tempfile.TemporaryDirectory() as folder:
         sweep = Path(folder) / "sweep.toml"
-        sweep.write_text(SWEEP.format(rolls=rolls))
+        sweep.write_text(study_sweeps(runs)["roll"])
         for count in workers:
             report = run_sweep(sweep, Path(folder) / f"out{count}", workers=count,
                                progress=False)
@@ -252,8 +260,6 @@ def study_costs(runs: int = 16, workers: int = 2) -> dict:
 
     from legsim.sweep.runner import Workers, run_sweep
 
-    rolls = [round(-3.0 + 6.0 * i / max(runs - 1, 1), 3) for i in range(runs)]
-    speeds = [round(1.1 + 0.5 * i / max(runs - 1, 1), 4) for i in range(runs)]
     out = {"runs": runs, "workers": workers}
     first = subprocess.run([sys.executable, "-c", FIRST_POOL.format(workers=workers)],
                            capture_output=True, text=True, check=True)
@@ -263,8 +269,7 @@ def study_costs(runs: int = 16, workers: int = 2) -> dict:
     legsim = [sys.executable, "-m", "legsim.cli"]
     with tempfile.TemporaryDirectory() as folder:
         files = {}
-        for name, text in (("roll", SWEEP.format(rolls=rolls)),
-                           ("pulse", PULSE_SWEEP.format(values=speeds))):
+        for name, text in study_sweeps(runs).items():
             files[name] = Path(folder) / f"{name}.toml"
             files[name].write_text(text)
         for name, path in files.items():  # each sweep starts (forks) its own workers

@@ -328,17 +328,22 @@ def _run_pool(jobs, workers: Workers, emit, left: int) -> None:
                 return chain, lane
         return [], None
 
+    def send(chain, lane) -> bool:
+        """Submit a chain; False when the pool refuses it (a worker died after the last wait:
+        the chain has not started, and the pool is mended below)."""
+        try:
+            inflight[pool.submit(run_points, chain)] = (chain, lane)
+        except BrokenProcessPool:
+            return False
+        return True
+
     try:
         while True:
-            # a worker may die between the last wait and a submission: the pool then refuses
-            # the chain, which has not started, and is mended as below
             refused = False
             if suspects and not inflight:
                 job = suspects.popleft()
-                try:
-                    inflight[pool.submit(run_points, [job])] = ([job], None)
-                    isolated = True
-                except BrokenProcessPool:
+                isolated = send([job], None)
+                if not isolated:
                     suspects.appendleft(job)
                     refused = True
             elif not suspects:
@@ -347,9 +352,7 @@ def _run_pool(jobs, workers: Workers, emit, left: int) -> None:
                     chain, lane = next_chain()
                     if not chain:
                         break
-                    try:
-                        inflight[pool.submit(run_points, chain)] = (chain, lane)
-                    except BrokenProcessPool:
+                    if not send(chain, lane):
                         unsent.appendleft((chain, lane))
                         refused = True
                         break
